@@ -19,13 +19,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import BSpline, make_smoothing_spline
+from scipy.interpolate import CubicSpline
+from scipy.linalg import solveh_banded
 
 from descent_env.errors import RoadDataError
 from descent_env.geometry import project_to_polyline
 from descent_env.road import Road, RoadSegment, SmoothingReport, tangent_vector
 
-MIN_FIT_POINTS = 5  # make_smoothing_spline's minimum
+MIN_FIT_POINTS = 5  # fewer points (a short polygon) are densified linearly first
+REPARAMETRISATIONS = 2  # refits on the arc length of the previous fit
 
 
 @dataclass(frozen=True)
@@ -105,43 +107,33 @@ def fit_ribbon(
             i = int(np.argmin(w))
             raise RoadDataError(source, field, f"negative width {w[i]} at point {i}")
 
-    # chord-length parameter; a closed loop is padded with its own ends so the fit wraps
-    chord = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
-    u = np.concatenate([[0.0], np.cumsum(chord)])
-    if closed:
-        perimeter = u[-1] + np.linalg.norm(xyz[0] - xyz[-1])
-        pad = _pad_count(u, perimeter, smoothing)
-        idx = np.arange(-pad, n_in + pad + 1)
-        lap = np.floor_divide(idx, n_in)
-        idx = np.mod(idx, n_in)
-        u_fit = u[idx] + lap * perimeter
-        data = {k: v[idx] for k, v in per_point.items()}
-        xyz_fit = xyz[idx]
-        u_lo, u_hi = 0.0, perimeter
-    else:
-        u_fit, data, xyz_fit = u, per_point, xyz
-        u_lo, u_hi = 0.0, u[-1]
-    if len(u_fit) < MIN_FIT_POINTS:  # a few points of a straight or polygon: densify
-        u_new = np.linspace(u_fit[0], u_fit[-1], MIN_FIT_POINTS)
-        xyz_fit = np.stack([np.interp(u_new, u_fit, xyz_fit[:, j]) for j in range(3)], axis=1)
-        data = {k: np.interp(u_new, u_fit, v) for k, v in data.items()}
-        u_fit = u_new
+    # First parameter: chord length. Dense noisy points make chords longer than the road,
+    # so the fit is repeated with each point's arc length on the previous fit (its foot
+    # point, found by Newton steps from its old parameter): λ then acts in metres of road.
+    u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xyz, axis=0), axis=1))])
+    perimeter = u[-1] + np.linalg.norm(xyz[0] - xyz[-1]) if closed else u[-1]
+    for it in range(REPARAMETRISATIONS + 1):
+        fits = _fit_splines(u, perimeter, xyz, per_point, closed, smoothing)
+        f_xy, f_z = fits["xy"], fits["z"]
+        u_fine, s_fine = _arc_length_table(f_xy, f_z, perimeter, spacing_m)
+        length = s_fine[-1]
+        if length <= 0:
+            raise RoadDataError(source, "points", "the points span no length")
+        if it == REPARAMETRISATIONS:
+            break
+        s_pts = np.interp(_foot_parameters(f_xy, f_z, xyz, u), u_fine, s_fine)
+        if closed:
+            s_pts = np.mod(s_pts, length)
+        order = np.argsort(s_pts, kind="stable")
+        xyz, s_pts = xyz[order], s_pts[order]
+        per_point = {k: v[order] for k, v in per_point.items()}
+        # strictly increasing: ties (points abreast) get 0.1 mm apart
+        u = s_pts[0] + np.concatenate([[0.0], np.cumsum(np.maximum(np.diff(s_pts), 1e-4))])
+        if not closed:
+            u = u - u[0]
+        perimeter = length if closed else u[-1]
+    f_bank, f_wl, f_wr = fits["bank"], fits["wl"], fits["wr"]
 
-    weight = _spacing_weights(u_fit)
-    f_xy = _smooth(u_fit, xyz_fit[:, :2], weight, smoothing.horizontal_m)
-    f_z = _smooth(u_fit, xyz_fit[:, 2], weight, smoothing.vertical_m)
-    f_bank = _smooth(u_fit, data["bank"], weight, smoothing.bank_m)
-    f_wl = _smooth(u_fit, data["wl"], weight, smoothing.width_m)
-    f_wr = _smooth(u_fit, data["wr"], weight, smoothing.width_m)
-
-    # true arc length of the fitted curve, then a uniform grid in it
-    m = max(int(np.ceil((u_hi - u_lo) / (spacing_m / 8))), 16) + 1
-    u_fine = np.linspace(u_lo, u_hi, m)
-    speed_fine = np.linalg.norm(_derivative(f_xy, f_z, u_fine, 1), axis=1)
-    s_fine = np.concatenate([[0.0], np.cumsum(0.5 * (speed_fine[1:] + speed_fine[:-1]) * np.diff(u_fine))])
-    length = s_fine[-1]
-    if length <= 0:
-        raise RoadDataError(source, "points", "the points span no length")
     n_grid = max(int(round(length / spacing_m)) + 1, 2)
     s = np.linspace(0.0, length, n_grid)
     uk = np.interp(s, s_fine, u_fine)
@@ -218,6 +210,55 @@ def _per_point(value: np.ndarray | float, n: int, where: str, field: str) -> np.
     return a
 
 
+def _fit_splines(
+    u: np.ndarray, perimeter: float, xyz: np.ndarray, per_point: dict[str, np.ndarray], closed: bool, smoothing: Smoothing
+) -> dict[str, CubicSpline]:
+    """Smoothing splines of position, bank and widths over the parameter u; a closed loop
+    is padded with its own ends (one perimeter away) so that the fit wraps."""
+    n_in = len(u)
+    if closed:
+        pad = _pad_count(u, perimeter, smoothing)
+        idx = np.arange(-pad, n_in + pad + 1)
+        lap = np.floor_divide(idx, n_in)
+        idx = np.mod(idx, n_in)
+        u, xyz = u[idx] + lap * perimeter, xyz[idx]
+        per_point = {k: v[idx] for k, v in per_point.items()}
+    if len(u) < MIN_FIT_POINTS:  # a few points of a straight or polygon: densify
+        u_new = np.linspace(u[0], u[-1], MIN_FIT_POINTS)
+        xyz = np.stack([np.interp(u_new, u, xyz[:, j]) for j in range(3)], axis=1)
+        per_point = {k: np.interp(u_new, u, v) for k, v in per_point.items()}
+        u = u_new
+    w = _spacing_weights(u)
+    return {
+        "xy": _smooth(u, xyz[:, :2], w, smoothing.horizontal_m),
+        "z": _smooth(u, xyz[:, 2], w, smoothing.vertical_m),
+        "bank": _smooth(u, per_point["bank"], w, smoothing.bank_m),
+        "wl": _smooth(u, per_point["wl"], w, smoothing.width_m),
+        "wr": _smooth(u, per_point["wr"], w, smoothing.width_m),
+    }
+
+
+def _arc_length_table(f_xy: CubicSpline, f_z: CubicSpline, u_hi: float, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Arc length s(u) of the fitted curve on [0, u_hi], trapezoids at spacing/8."""
+    m = max(int(np.ceil(u_hi / (spacing_m / 8))), 16) + 1
+    u_fine = np.linspace(0.0, u_hi, m)
+    speed = np.linalg.norm(_derivative(f_xy, f_z, u_fine, 1), axis=1)
+    return u_fine, np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(u_fine))])
+
+
+def _foot_parameters(f_xy: CubicSpline, f_z: CubicSpline, xyz: np.ndarray, u: np.ndarray, steps: int = 3) -> np.ndarray:
+    """Parameters of the points' feet on the curve: Newton on |p(u) − x|², from u."""
+    d1, d2 = f_xy.derivative(1), f_xy.derivative(2)
+    z1, z2 = f_z.derivative(1), f_z.derivative(2)
+    for _ in range(steps):
+        r = np.column_stack([f_xy(u), f_z(u)]) - xyz
+        q = np.column_stack([d1(u), z1(u)])
+        q2 = np.column_stack([d2(u), z2(u)])
+        hess = np.sum(q * q, 1) + np.sum(r * q2, 1)
+        u = u - np.sum(r * q, 1) / np.where(hess > 1e-12, hess, np.sum(q * q, 1))
+    return u
+
+
 def _pad_count(u: np.ndarray, perimeter: float, smoothing: Smoothing) -> int:
     """Points to wrap around each end of a closed loop: 4 of the longest wavelengths."""
     reach = min(4 * max(vars(smoothing).values()) + 20.0, 0.5 * perimeter)
@@ -229,10 +270,45 @@ def _spacing_weights(u: np.ndarray) -> np.ndarray:
     return np.concatenate([[du[0]], du[:-1] + du[1:], [du[-1]]]) / 2
 
 
-def _smooth(u: np.ndarray, y: np.ndarray, w: np.ndarray, wavelength_m: float) -> BSpline:
-    lam = (wavelength_m / (2 * np.pi)) ** 4
-    return make_smoothing_spline(u, y, w=w, lam=lam)
+def _smooth(u: np.ndarray, y: np.ndarray, w: np.ndarray, wavelength_m: float) -> CubicSpline:
+    return smoothing_spline(u, y, w, (wavelength_m / (2 * np.pi)) ** 4)
 
 
-def _derivative(f_xy: BSpline, f_z: BSpline, u: np.ndarray, order: int) -> np.ndarray:
+def smoothing_spline(u: np.ndarray, y: np.ndarray, w: np.ndarray, lam: float) -> CubicSpline:
+    """The cubic smoothing spline minimising Σ w_i (y_i − g(u_i))² + λ ∫ g''² du.
+
+    Reinsch's algorithm (Green & Silverman 1994, §2.3.3): with the banded matrices Q
+    (n × n−2) and R (n−2 × n−2) of the knot spacings, the second derivatives at the inner
+    knots solve (R + λ Qᵀ W⁻¹ Q) γ = Qᵀ y and the fitted values are g = y − λ W⁻¹ Q γ; the
+    smoothing spline is the natural cubic spline through g. O(n), ``y`` may be (n, k).
+    """
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if lam > 0 and len(u) > 2:
+        h = np.diff(u)
+        inv = 1.0 / h
+        n = len(u)
+        # Q's three diagonals: column j (inner knot j+1) has entries at rows j, j+1, j+2
+        q0, q1, q2 = inv[:-1], -inv[:-1] - inv[1:], inv[1:]
+        winv = 1.0 / w
+        # M = R + λ Qᵀ W⁻¹ Q, symmetric pentadiagonal, in upper banded storage (3, n-2)
+        band = np.zeros((3, n - 2))
+        band[2] = (h[:-1] + h[1:]) / 3 + lam * (q0**2 * winv[:-2] + q1**2 * winv[1:-1] + q2**2 * winv[2:])
+        band[1, 1:] = h[1:-1] / 6 + lam * (q1[:-1] * q0[1:] * winv[1:-2] + q2[:-1] * q1[1:] * winv[2:-1])
+        band[0, 2:] = lam * q2[:-2] * q0[2:] * winv[2:-2]
+        qty = q0[:, None] * _rows(y)[:-2] + q1[:, None] * _rows(y)[1:-1] + q2[:, None] * _rows(y)[2:]
+        gamma = solveh_banded(band, qty)
+        qg = np.zeros((n, gamma.shape[1]))
+        qg[:-2] += q0[:, None] * gamma
+        qg[1:-1] += q1[:, None] * gamma
+        qg[2:] += q2[:, None] * gamma
+        y = (_rows(y) - lam * winv[:, None] * qg).reshape(y.shape)
+    return CubicSpline(u, y, bc_type="natural")
+
+
+def _rows(y: np.ndarray) -> np.ndarray:
+    return y.reshape(len(y), -1)
+
+
+def _derivative(f_xy: CubicSpline, f_z: CubicSpline, u: np.ndarray, order: int) -> np.ndarray:
     return np.column_stack([f_xy.derivative(order)(u), f_z.derivative(order)(u)])
