@@ -208,9 +208,7 @@ class Road:
 
     def tangent(self, s: np.ndarray | float) -> np.ndarray:
         """Unit tangent t at s, shape (..., 3)."""
-        return tangent_vector(
-            self.interp(s, "heading_rad"), self.interp(s, "pitch_rad")
-        )
+        return tangent_vector(self.interp(s, "heading_rad"), self.interp(s, "pitch_rad"))
 
     def lateral(self, s: np.ndarray | float) -> np.ndarray:
         """Unit lateral axis l (pointing left) at s, shape (..., 3)."""
@@ -290,9 +288,7 @@ def lateral_vector(heading: np.ndarray, pitch: np.ndarray, bank: np.ndarray) -> 
     heading, pitch, bank = np.asarray(heading), np.asarray(pitch), np.asarray(bank)
     ch, sh = np.cos(heading), np.sin(heading)
     sp, sb, cb = np.sin(pitch), np.sin(bank), np.cos(bank)
-    return np.stack(
-        [ch * sp * sb - sh * cb, sh * sp * sb + ch * cb, np.cos(pitch) * sb], axis=-1
-    )
+    return np.stack([ch * sp * sb - sh * cb, sh * sp * sb + ch * cb, np.cos(pitch) * sb], axis=-1)
 
 
 def _ro(a: np.ndarray) -> np.ndarray:

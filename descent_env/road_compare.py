@@ -25,7 +25,11 @@ def compare_roads(road: Road, reference: Road) -> dict[str, float]:
         "offset_max_m": float(dist.max()),
     }
     for name in ("z_m", "pitch_rad", "bank_rad", "omega_z", "width_m"):
-        mine = road.interp(s, "width_left_m") + road.interp(s, "width_right_m") if name == "width_m" else road.interp(s, name)
+        mine = (
+            road.interp(s, "width_left_m") + road.interp(s, "width_right_m")
+            if name == "width_m"
+            else road.interp(s, name)
+        )
         d = mine - getattr(reference, name)
         key = name.removesuffix("_m").removesuffix("_rad")
         unit = {"z_m": "_m", "pitch_rad": "_rad", "bank_rad": "_rad", "omega_z": "_1pm"}.get(name, "_m")

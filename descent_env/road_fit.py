@@ -186,7 +186,9 @@ def fit_ribbon(
     )
 
 
-def bank_from_bounds(left: np.ndarray, right: np.ndarray, heading: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+def bank_from_bounds(
+    left: np.ndarray, right: np.ndarray, heading: np.ndarray, pitch: np.ndarray
+) -> np.ndarray:
     """Bank angle of the line right → left bound, in the plane normal to the tangent.
 
     l = R·e_y has l_z = cos ϑ sin γ, so γ = asin(l_z / cos ϑ) with l the unit component of
@@ -200,7 +202,11 @@ def bank_from_bounds(left: np.ndarray, right: np.ndarray, heading: np.ndarray, p
 
 
 def _per_point(value: np.ndarray | float, n: int, where: str, field: str) -> np.ndarray:
-    a = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy() if np.ndim(value) == 0 else np.asarray(value, dtype=float)
+    a = (
+        np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+        if np.ndim(value) == 0
+        else np.asarray(value, dtype=float)
+    )
     if a.shape != (n,):
         raise RoadDataError(where, field, f"has {a.size} values for {n} points")
     bad = ~np.isfinite(a)
@@ -211,7 +217,12 @@ def _per_point(value: np.ndarray | float, n: int, where: str, field: str) -> np.
 
 
 def _fit_splines(
-    u: np.ndarray, perimeter: float, xyz: np.ndarray, per_point: dict[str, np.ndarray], closed: bool, smoothing: Smoothing
+    u: np.ndarray,
+    perimeter: float,
+    xyz: np.ndarray,
+    per_point: dict[str, np.ndarray],
+    closed: bool,
+    smoothing: Smoothing,
 ) -> dict[str, CubicSpline]:
     """Smoothing splines of position, bank and widths over the parameter u; a closed loop
     is padded with its own ends (one perimeter away) so that the fit wraps."""
@@ -238,7 +249,9 @@ def _fit_splines(
     }
 
 
-def _arc_length_table(f_xy: CubicSpline, f_z: CubicSpline, u_hi: float, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
+def _arc_length_table(
+    f_xy: CubicSpline, f_z: CubicSpline, u_hi: float, spacing_m: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Arc length s(u) of the fitted curve on [0, u_hi], trapezoids at spacing/8."""
     m = max(int(np.ceil(u_hi / (spacing_m / 8))), 16) + 1
     u_fine = np.linspace(0.0, u_hi, m)
@@ -246,7 +259,9 @@ def _arc_length_table(f_xy: CubicSpline, f_z: CubicSpline, u_hi: float, spacing_
     return u_fine, np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(u_fine))])
 
 
-def _foot_parameters(f_xy: CubicSpline, f_z: CubicSpline, xyz: np.ndarray, u: np.ndarray, steps: int = 3) -> np.ndarray:
+def _foot_parameters(
+    f_xy: CubicSpline, f_z: CubicSpline, xyz: np.ndarray, u: np.ndarray, steps: int = 3
+) -> np.ndarray:
     """Parameters of the points' feet on the curve: Newton on |p(u) − x|², from u."""
     d1, d2 = f_xy.derivative(1), f_xy.derivative(2)
     z1, z2 = f_z.derivative(1), f_z.derivative(2)

@@ -103,7 +103,9 @@ def road_from_file(
     suffix = path.suffix.lower()
     if suffix in (".gpx", ".kml"):
         track = read_gpx(path) if suffix == ".gpx" else read_kml(path)
-        return road_from_track(track, name=name, width_m=width_m, smoothing=smoothing, spacing_m=spacing_m, closed=closed)
+        return road_from_track(
+            track, name=name, width_m=width_m, smoothing=smoothing, spacing_m=spacing_m, closed=closed
+        )
     cols = read_csv_columns(path)
     kw = dict(name=name, where=str(path), spacing_m=spacing_m, closed=closed)
     if "theta_rad" in cols and "mu_rad" in cols:
@@ -111,11 +113,15 @@ def road_from_file(
     if "right_bound_x" in cols:
         return _road_from_bounds(cols, smoothing=smoothing or SMOOTHING["track"], **kw)
     if _pick(cols, _LAT) is not None and _pick(cols, _LON) is not None:
-        return _road_from_points(cols, geographic=True, width_m=width_m, smoothing=smoothing or SMOOTHING["points"], **kw)
+        return _road_from_points(
+            cols, geographic=True, width_m=width_m, smoothing=smoothing or SMOOTHING["points"], **kw
+        )
     if "w_tr_right_m" in cols or "banking_rad" in cols:
         return _road_from_centerline(cols, width_m=width_m, smoothing=smoothing or SMOOTHING["track"], **kw)
     if _pick(cols, _X) is not None:
-        return _road_from_points(cols, geographic=False, width_m=width_m, smoothing=smoothing or SMOOTHING["points"], **kw)
+        return _road_from_points(
+            cols, geographic=False, width_m=width_m, smoothing=smoothing or SMOOTHING["points"], **kw
+        )
     raise RoadDataError(str(path), "header", f"no known columns in {sorted(cols)}")
 
 
@@ -155,7 +161,9 @@ def _road_from_centerline(cols, *, name, where, width_m, smoothing, spacing_m, c
     else:
         wr = wl = _half_width(width_m, where)
     bank = cols.get("banking_rad", cols.get("bank_rad"))
-    return _fit(xyz, bank, wl, wr, name=name, where=where, smoothing=smoothing, spacing_m=spacing_m, closed=closed)
+    return _fit(
+        xyz, bank, wl, wr, name=name, where=where, smoothing=smoothing, spacing_m=spacing_m, closed=closed
+    )
 
 
 def _road_from_points(cols, *, geographic, name, where, width_m, smoothing, spacing_m, closed) -> Road:
@@ -171,7 +179,9 @@ def _road_from_points(cols, *, geographic, name, where, width_m, smoothing, spac
         z = next((v for k, v in cols.items() if k.startswith(("z_", "ele", "alt"))), None)
     xyz = np.column_stack([x, y, np.zeros_like(x) if z is None else z])
     w = _half_width(width_m, where)
-    return _fit(xyz, None, w, w, name=name, where=where, smoothing=smoothing, spacing_m=spacing_m, closed=closed)
+    return _fit(
+        xyz, None, w, w, name=name, where=where, smoothing=smoothing, spacing_m=spacing_m, closed=closed
+    )
 
 
 def _road_from_bounds(cols, *, name, where, smoothing, spacing_m, closed) -> Road:
@@ -186,13 +196,25 @@ def _road_from_bounds(cols, *, name, where, smoothing, spacing_m, closed) -> Roa
         left, right = left[:-1], right[:-1]
     centre = 0.5 * (left + right)
     # a first fit of the centerline gives the tangent for the bank and the widths
-    first = fit_ribbon(centre, name=name, source=where, closed=is_closed, smoothing=smoothing, spacing_m=spacing_m)
+    first = fit_ribbon(
+        centre, name=name, source=where, closed=is_closed, smoothing=smoothing, spacing_m=spacing_m
+    )
     j, t, _ = project_to_polyline(centre, np.column_stack([first.x_m, first.y_m, first.z_m]))
     s_in = first.s_m[j] + t * first.spacing_m
     heading, pitch = first.interp(s_in, "heading_rad"), first.interp(s_in, "pitch_rad")
     bank = bank_from_bounds(left, right, heading, pitch)
     half = 0.5 * np.linalg.norm(left - right, axis=1)
-    return _fit(centre, bank, half, half, name=name, where=where, smoothing=smoothing, spacing_m=spacing_m, closed=is_closed)
+    return _fit(
+        centre,
+        bank,
+        half,
+        half,
+        name=name,
+        where=where,
+        smoothing=smoothing,
+        spacing_m=spacing_m,
+        closed=is_closed,
+    )
 
 
 def _fit(xyz, bank, wl, wr, *, name, where, smoothing, spacing_m, closed) -> Road:
@@ -221,7 +243,11 @@ def read_tum_ribbon_columns(cols: dict[str, np.ndarray], *, name: str, where: st
         raise RoadDataError(where, missing[0], "column missing from the TUM ribbon file")
     if (cols["w_tr_right_m"] > 0).any():
         i = int(np.argmax(cols["w_tr_right_m"] > 0))
-        raise RoadDataError(where, "w_tr_right_m", f"must be <= 0 (right of the line), got {cols['w_tr_right_m'][i]} at row {i}")
+        raise RoadDataError(
+            where,
+            "w_tr_right_m",
+            f"must be <= 0 (right of the line), got {cols['w_tr_right_m'][i]} at row {i}",
+        )
     xyz = np.column_stack([cols["x_m"], cols["y_m"], cols["z_m"]])
     closed = bool(np.linalg.norm(xyz[-1] - xyz[0]) < 1e-3)
     return Road(
@@ -317,7 +343,9 @@ def road_with_elevation(
     j, t, d = project_to_polyline(fixes.xyz(origin)[:, :2], plan)
     near = d <= max_offset_m
     if near.sum() < 10:
-        raise RoadDataError(fixes.source, "points", f"only {near.sum()} fixes within {max_offset_m} m of {line.source}")
+        raise RoadDataError(
+            fixes.source, "points", f"only {near.sum()} fixes within {max_offset_m} m of {line.source}"
+        )
     s_fix = flat.s_m[j[near]] + t[near] * flat.spacing_m
     z_fix = fixes.ele_m[near]
     edges = np.arange(0.0, flat.length_m + bin_m, bin_m)
@@ -326,10 +354,20 @@ def road_with_elevation(
     s_bin = 0.5 * (edges[filled] + edges[filled + 1])
     z_bin = np.array([np.median(z_fix[k == b]) for b in filled])
     count = np.array([np.sum(k == b) for b in filled], dtype=float)
-    z_of_s = make_smoothing_spline(s_bin, z_bin, w=count / count.mean() * bin_m, lam=(smoothing.vertical_m / (2 * np.pi)) ** 4)
+    z_of_s = make_smoothing_spline(
+        s_bin, z_bin, w=count / count.mean() * bin_m, lam=(smoothing.vertical_m / (2 * np.pi)) ** 4
+    )
     line_xyz = line.xyz()
     j, t, _ = project_to_polyline(line_xyz[:, :2], plan)
     line_xyz[:, 2] = z_of_s(flat.s_m[j] + t * flat.spacing_m)
     w = _half_width(width_m, line.source)
     notes = (*line.notes, f"elevation from {near.sum()} fixes of {fixes.source} within {max_offset_m:g} m")
-    return fit_ribbon(line_xyz, name=name, source=line.source, width_left_m=w, width_right_m=w, smoothing=smoothing, notes=notes)
+    return fit_ribbon(
+        line_xyz,
+        name=name,
+        source=line.source,
+        width_left_m=w,
+        width_right_m=w,
+        smoothing=smoothing,
+        notes=notes,
+    )

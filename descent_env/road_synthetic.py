@@ -43,7 +43,9 @@ def arc(length_m: float, radius_m: float, name: str = "") -> Segment:
     return Segment(length_m, 1.0 / radius_m, 1.0 / radius_m, name)
 
 
-def clothoid(length_m: float, curvature_start_1pm: float, curvature_end_1pm: float, name: str = "") -> Segment:
+def clothoid(
+    length_m: float, curvature_start_1pm: float, curvature_end_1pm: float, name: str = ""
+) -> Segment:
     return Segment(length_m, curvature_start_1pm, curvature_end_1pm, name)
 
 
@@ -104,9 +106,10 @@ def build_road(
     theta_f, _ = heading_and_rate(s_fine)
     pitch_f = np.arctan(np.interp(s_fine, grade_s, grade_v))
     t = tangent_vector(theta_f, pitch_f)
-    xyz = np.asarray(origin_m) + np.column_stack(
-        [cumulative_simpson(t[:, j], x=s_fine, initial=0.0) for j in range(3)]
-    )[::sub]
+    xyz = (
+        np.asarray(origin_m)
+        + np.column_stack([cumulative_simpson(t[:, j], x=s_fine, initial=0.0) for j in range(3)])[::sub]
+    )
 
     s = s_fine[::sub]
     theta, dtheta = heading_and_rate(s)
@@ -181,8 +184,16 @@ def l218_like(spacing_m: float = 1.0) -> Road:
     return build_road(
         segs,
         name="l218-like",
-        grade_profile=[(0, 0.043), (300, 0.052), (900, 0.057), (1380, 0.053), (1440, 0.034),
-                       (1530, 0.034), (1600, 0.043), (1850, 0.043)],
+        grade_profile=[
+            (0, 0.043),
+            (300, 0.052),
+            (900, 0.057),
+            (1380, 0.053),
+            (1440, 0.034),
+            (1530, 0.034),
+            (1600, 0.043),
+            (1850, 0.043),
+        ],
         bank_profile_rad=[(0, 0.0), (1430, 0.0), (1460, 0.04), (1505, 0.04), (1535, 0.0)],
         width_left_m=3.3,
         width_right_m=3.3,

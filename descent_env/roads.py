@@ -58,25 +58,29 @@ BUNDLED: dict[str, BundledRoad] = {
     for r in (
         BundledRoad(
             "l218-like",
-            "synthetic stand-in for the thesis's L218 descent: 1.85 km, ~5 %, 20 m right hairpin at s ≈ 1,480 m, 6.6 m wide",
+            "synthetic stand-in for the thesis's L218 descent: 1.85 km, ~5 %, "
+            "20 m right hairpin at s ≈ 1,480 m, 6.6 m wide",
             "generated (MIT, this project)",
             l218_like,
         ),
         BundledRoad(
             "redebus",
-            "Passo Redebus (Trentino, IT): hand-digitised midline, elevation from a rider's repeated runs; 5 m wide (estimate)",
+            "Passo Redebus (Trentino, IT): hand-digitised midline, elevation from a rider's "
+            "repeated runs; 5 m wide (estimate)",
             "MIT, (c) 2021 A. Zignoli (andreazignoli/drone_footage)",
             _redebus,
         ),
         BundledRoad(
             "sa-calobra",
-            "Sa Calobra (Ma-2141, Mallorca): the descent part of a recorded ride, in time order; one 3 m lane about the GPS track",
+            "Sa Calobra (Ma-2141, Mallorca): the descent part of a recorded ride, in time order; "
+            "one 3 m lane about the GPS track",
             "MIT, (c) Markus Mueller (mmllr/GPXKit)",
             _sa_calobra,
         ),
         BundledRoad(
             "arcalis",
-            "Ordino-Arcalis (CG-3, Andorra) as a descent: OpenStreetMap centerline, SRTM3 elevation; two 3 m lanes",
+            "Ordino-Arcalis (CG-3, Andorra) as a descent: OpenStreetMap centerline, "
+            "SRTM3 elevation; two 3 m lanes",
             "ODbL 1.0, (c) OpenStreetMap contributors; SRTM3 (NASA, public domain)",
             _arcalis,
         ),

@@ -12,7 +12,9 @@ from descent_env.road_synthetic import arc, build_road, l218_like, straight
 def test_interp_is_linear_and_clamps() -> None:
     road = build_road([straight(10.0)], name="s", grade_profile=[(0, 0.0), (10, 0.1)])
     s = np.array([-5.0, 2.5, 7.25, 99.0])
-    np.testing.assert_allclose(road.interp(s, "grade"), np.tan(np.arctan([0.0, 0.025, 0.0725, 0.1])), rtol=1e-3)
+    np.testing.assert_allclose(
+        road.interp(s, "grade"), np.tan(np.arctan([0.0, 0.025, 0.0725, 0.1])), rtol=1e-3
+    )
     assert road.interp(2.5, "s_m") == pytest.approx(2.5)
 
 
@@ -33,12 +35,18 @@ def test_reversed_twice_is_identity_and_flips_the_physics() -> None:
     assert rev.drop_m == pytest.approx(-road.drop_m)
     s = np.linspace(1, road.length_m - 1, 97)
     # the same point seen from the other direction: curvature and bank change sign
-    np.testing.assert_allclose(rev.interp(road.length_m - s, "omega_z"), -road.interp(s, "omega_z"), atol=1e-9)
-    np.testing.assert_allclose(rev.interp(road.length_m - s, "bank_rad"), -road.interp(s, "bank_rad"), atol=1e-12)
+    np.testing.assert_allclose(
+        rev.interp(road.length_m - s, "omega_z"), -road.interp(s, "omega_z"), atol=1e-9
+    )
+    np.testing.assert_allclose(
+        rev.interp(road.length_m - s, "bank_rad"), -road.interp(s, "bank_rad"), atol=1e-12
+    )
     np.testing.assert_allclose(rev.world(road.length_m - s, 1.0), road.world(s, -1.0), atol=1e-9)
     back = rev.reversed()
     for name in ("x_m", "heading_rad", "omega_z", "width_left_m"):
-        np.testing.assert_allclose(getattr(back, name), getattr(road, name) + (2 * np.pi if name == "heading_rad" else 0), atol=1e-9)
+        np.testing.assert_allclose(
+            getattr(back, name), getattr(road, name) + (2 * np.pi if name == "heading_rad" else 0), atol=1e-9
+        )
 
 
 def test_closed_road_wraps() -> None:

@@ -49,7 +49,9 @@ def test_smoothing_spline_matches_scipy() -> None:
 def test_closed_loop_is_detected_and_periodic(tmp_path) -> None:
     phi = np.linspace(0, 2 * np.pi, 400, endpoint=False)
     path = tmp_path / "ring.csv"
-    table = np.column_stack([100 * np.cos(phi), 100 * np.sin(phi), np.full_like(phi, 5.0), np.full_like(phi, 4.0)])
+    table = np.column_stack(
+        [100 * np.cos(phi), 100 * np.sin(phi), np.full_like(phi, 5.0), np.full_like(phi, 4.0)]
+    )
     np.savetxt(path, table, delimiter=",", header="x_m,y_m,w_tr_right_m,w_tr_left_m", comments="# ")
     road = road_from_file(path)
     assert road.closed
@@ -64,8 +66,17 @@ def test_synthetic_road_reimported_from_its_sampled_csv(tmp_path) -> None:
     src = l218_like(spacing_m=1.0)
     path = tmp_path / "l218.csv"
     table = np.column_stack([src.x_m, src.y_m, src.z_m, src.width_right_m, src.width_left_m, src.bank_rad])
-    np.savetxt(path, table, delimiter=",", header="x_m,y_m,z_m,w_tr_right_m,w_tr_left_m,banking_rad", comments="", fmt="%.6f")
-    road = road_from_file(path, smoothing=Smoothing(horizontal_m=2.0, vertical_m=2.0, bank_m=2.0, width_m=2.0))
+    np.savetxt(
+        path,
+        table,
+        delimiter=",",
+        header="x_m,y_m,z_m,w_tr_right_m,w_tr_left_m,banking_rad",
+        comments="",
+        fmt="%.6f",
+    )
+    road = road_from_file(
+        path, smoothing=Smoothing(horizontal_m=2.0, vertical_m=2.0, bank_m=2.0, width_m=2.0)
+    )
     assert road.length_m == pytest.approx(src.length_m, abs=0.05)
     s = src.s_m
     np.testing.assert_allclose(road.interp(s, "heading_rad"), src.heading_rad, atol=2e-4)
@@ -85,7 +96,18 @@ def test_tum_ribbon_roundtrip_is_exact(tmp_path) -> None:
     path = tmp_path / "ribbon.csv"
     write_tum_ribbon(src, path)
     back = read_tum_ribbon(path)
-    for name in ("s_m", "x_m", "z_m", "heading_rad", "pitch_rad", "bank_rad", "omega_x", "omega_y", "omega_z", "width_right_m"):
+    for name in (
+        "s_m",
+        "x_m",
+        "z_m",
+        "heading_rad",
+        "pitch_rad",
+        "bank_rad",
+        "omega_x",
+        "omega_y",
+        "omega_z",
+        "width_right_m",
+    ):
         np.testing.assert_allclose(getattr(back, name), getattr(src, name), rtol=1e-8, atol=1e-9)
 
 

@@ -26,7 +26,11 @@ def _write(tmp_path: Path, name: str, text: str) -> Path:
         ("single.csv", "x_m,y_m\n1,2\n", "1 point"),
         ("nan.csv", "x_m,y_m\n0,0\n1,nan\n2,0\n", "y_m: non-finite value nan at line 3"),
         ("dup.csv", "x_m,y_m\n0,0\n1,0\n1,0\n2,0\n", "duplicate consecutive points 1 and 2"),
-        ("neg.csv", "x_m,y_m,w_tr_right_m,w_tr_left_m\n0,0,1,1\n1,0,-1,1\n2,0,1,1\n", "w_tr_right_m|width_right_m"),
+        (
+            "neg.csv",
+            "x_m,y_m,w_tr_right_m,w_tr_left_m\n0,0,1,1\n1,0,-1,1\n2,0,1,1\n",
+            "w_tr_right_m|width_right_m",
+        ),
         ("text.csv", "x_m,y_m\n0,0\n1,abc\n", "y_m: non-numeric value 'abc' at line 3"),
         ("noheader.csv", "0,0\n1,1\n", "header: missing"),
         ("ragged.csv", "x_m,y_m\n0,0\n1\n", "line 3: 1 values for 2 columns"),
@@ -46,7 +50,7 @@ def test_gpx_without_track(tmp_path: Path) -> None:
         tmp_path,
         "empty.gpx",
         '<?xml version="1.0"?><gpx version="1.1" creator="t" xmlns="http://www.topografix.com/GPX/1/1">'
-        '<metadata><name>x</name></metadata></gpx>',
+        "<metadata><name>x</name></metadata></gpx>",
     )
     with pytest.raises(RoadDataError, match="empty.gpx: trk: no track or route points"):
         read_gpx(path)
@@ -64,10 +68,12 @@ def test_kml_without_linestring(tmp_path: Path) -> None:
 
 
 def test_gpx_route_and_times(tmp_path: Path) -> None:
-    pts = "".join(
-        f'<rtept lat="{46 + i * 1e-4}" lon="11.0"><ele>{1000 - i}</ele></rtept>' for i in range(20)
+    pts = "".join(f'<rtept lat="{46 + i * 1e-4}" lon="11.0"><ele>{1000 - i}</ele></rtept>' for i in range(20))
+    path = _write(
+        tmp_path,
+        "route.gpx",
+        f'<gpx version="1.1" creator="t" xmlns="http://www.topografix.com/GPX/1/1"><rte>{pts}</rte></gpx>',
     )
-    path = _write(tmp_path, "route.gpx", f'<gpx version="1.1" creator="t" xmlns="http://www.topografix.com/GPX/1/1"><rte>{pts}</rte></gpx>')
     track = read_gpx(path)
     assert track.n_points == 20 and not track.has_time
     road = road_from_file(path)

@@ -82,9 +82,7 @@ def test_l218_like_statistics() -> None:
     hairpin = road.s_m[road.omega_z < -0.9 / 20.0]
     assert hairpin.min() < 1480.0 < hairpin.max()  # right-hand, around s ≈ 1,480 m
     np.testing.assert_allclose(road.width_m, 6.6)
-    assert road.heading_rad[-1] - road.heading_rad[0] == pytest.approx(
-        np.deg2rad(55 - 80 + 45 - 170)
-    )
+    assert road.heading_rad[-1] - road.heading_rad[0] == pytest.approx(np.deg2rad(55 - 80 + 45 - 170))
 
 
 def test_bend_turns_its_angle() -> None:
