@@ -72,3 +72,30 @@ def plot_road(road: Road, path: str | Path, points: np.ndarray | None = None) ->
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def draw_gg(ax, ax_mps2: np.ndarray, ay_mps2: np.ndarray, label: str | None = None, **style) -> None:
+    """One g-g boundary the thesis's way: a_y horizontal, a_x vertical (closed curve)."""
+    ax.plot(np.append(ay_mps2, ay_mps2[:1]), np.append(ax_mps2, ax_mps2[:1]), label=label, **style)
+    ax.axhline(0, color="0.8", lw=0.5)
+    ax.axvline(0, color="0.8", lw=0.5)
+    ax.set_xlabel("a_y [m/s²] (+ left)")
+    ax.set_ylabel("a_x [m/s²] (+ forward)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+
+
+def plot_gg(curves: list[tuple[str, np.ndarray, np.ndarray]], path: str | Path, title: str = "") -> Path:
+    """A g-g diagram of one or more boundaries (label, a_x, a_y)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 6.5), constrained_layout=True)
+    for label, ax_mps2, ay_mps2 in curves:
+        draw_gg(ax, ax_mps2, ay_mps2, label)
+    if len(curves) > 1:
+        ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=9)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,423 @@
+"""The g-g envelope: the exact small database, and its vectorised queries (numpy) and
+smooth constraint (CasADi), written once (DESIGN §4).
+
+Reduced coordinates (see :mod:`descent_env.gg_table`): per unit mass, the normal load is
+``nu = a_z − g_z`` and the tyre force over the normal load is
+
+    τ_x = (a_x − g_x + F_d/m) / nu,     τ_y = (a_y − g_y) / nu,
+
+feasible when τ lies in the bike's τ-shape (the table: radius ρ(β) about an interior point
+c, β measured from +τ_y, a periodic cubic spline in β, linear in μ) and τ_x ≤ π =
+P_max / (m v nu). A safety margin δ (m/s²) shrinks the radius by δ / nu, everywhere but the
+power limit (forward acceleration).
+
+The *usage* of an acceleration is its gauge about c: the factor by which the ray from c
+must be scaled to reach it, max(|τ − c| / ρ_δ, (τ_x − c_x) / (π − c_x)). It is ≤ 1 exactly
+when feasible, 1 on the boundary. ``clip`` scales an infeasible request along that ray
+onto the boundary: continuous, and the identity inside.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from descent_env.loads import Loads
+from descent_env.params import RiderBike
+
+_TINY = 1e-18
+
+
+class EnvelopeFileError(ValueError):
+    """An envelope file that cannot be used for the rider at hand."""
+
+
+@dataclass(frozen=True, eq=False)
+class Envelope:
+    """The g-g envelope of one rider: the τ-shape table and the map to accelerations."""
+
+    rider: RiderBike
+    mu_grid: np.ndarray  # (n_mu,)
+    beta_rad: np.ndarray  # (n_beta,) uniform from −π
+    center_tau: np.ndarray  # (2,) interior point c, the same for every μ
+    rho_tau: np.ndarray  # (n_mu, n_beta)
+    coef: np.ndarray  # (n_mu, n_beta, 4) cubic pieces ρ = Σ coef_k (β − β_j)^k
+    key: str = ""
+    build_s: float = float("nan")
+
+    # ------------------------------------------------------------------ creation
+    @staticmethod
+    def from_table(rider: RiderBike, table: dict[str, Any], where: str = "table") -> Envelope:
+        from descent_env.gg_table import TABLE_VERSION, shape_params
+
+        version = int(np.asarray(table["version"]))
+        if version != TABLE_VERSION:
+            raise EnvelopeFileError(f"{where}: version: {version}, this code reads version {TABLE_VERSION}")
+        built_for = json.loads(str(np.asarray(table["shape_params"])))
+        wanted = json.loads(json.dumps(shape_params(rider), sort_keys=True))
+        if built_for != wanted:
+            diff = {k: (built_for.get(k), wanted[k]) for k in wanted if built_for.get(k) != wanted[k]}
+            raise EnvelopeFileError(
+                f"{where}: shape_params: built for other parameters (file, rider): {diff}"
+            )
+        beta = np.asarray(table["beta_rad"], dtype=float)
+        rho = np.asarray(table["rho_tau"], dtype=float)
+        centers = np.asarray(table["center_tau"], dtype=float)
+        mu_grid = np.asarray(table["mu_grid"], dtype=float)
+        if rho.shape != (len(mu_grid), len(beta)) or not np.isfinite(rho).all() or (rho <= 0).any():
+            raise EnvelopeFileError(f"{where}: rho_tau: shape {rho.shape} or values unusable")
+        if not np.allclose(centers, centers[0]):
+            raise EnvelopeFileError(f"{where}: center_tau: differs between μ slices")
+        return Envelope(
+            rider=rider,
+            mu_grid=mu_grid,
+            beta_rad=beta,
+            center_tau=centers[0],
+            rho_tau=rho,
+            coef=_periodic_spline_coefficients(beta, rho),
+            key=str(np.asarray(table["key"])),
+            build_s=float(np.asarray(table.get("build_s", np.nan))),
+        )
+
+    @staticmethod
+    def load(path: str | Path, rider: RiderBike) -> Envelope:
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                table = {k: data[k] for k in data.files}
+        except (OSError, ValueError) as e:
+            raise EnvelopeFileError(f"{path}: file: cannot be read as an envelope ({e})") from None
+        missing = {"version", "shape_params", "mu_grid", "beta_rad", "center_tau", "rho_tau", "key"} - set(
+            table
+        )
+        if missing:
+            raise EnvelopeFileError(f"{path}: {sorted(missing)[0]}: missing from the envelope file")
+        return Envelope.from_table(rider, table, str(path))
+
+    @staticmethod
+    def for_rider(
+        rider: RiderBike,
+        rebuild: bool = False,
+        verbose: bool = False,
+        mu_grid: tuple[float, ...] | None = None,
+        n_directions: int | None = None,
+    ) -> Envelope:
+        """The envelope of ``rider``: from the cache (by parameter hash) or built now
+        (6-15 s on 2 cores for the default grid of μ and directions)."""
+        from descent_env.gg_table import MU_GRID, N_DIRECTIONS, build_table, cache_dir, table_key
+
+        mu_grid = MU_GRID if mu_grid is None else tuple(mu_grid)
+        n_directions = n_directions or N_DIRECTIONS
+        if not (mu_grid[0] <= rider.mu <= mu_grid[-1]):
+            raise ValueError(
+                f"RiderBike.mu: {rider.mu} lies outside the table's μ range [{mu_grid[0]}, {mu_grid[-1]}]"
+            )
+        path = cache_dir() / f"gg_{table_key(rider, mu_grid, n_directions)}.npz"
+        if rebuild or not path.is_file():
+            if verbose:
+                print(
+                    f"building the g-g database ({len(mu_grid)} μ x {n_directions} directions) ...",
+                    flush=True,
+                )
+            table = build_table(rider, mu_grid, n_directions)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(path.stem + f".{os.getpid()}.tmp.npz")
+            np.savez_compressed(tmp, **table)
+            tmp.replace(path)
+            _cached.cache_clear()
+        return _cached(path, rider)
+
+    def with_rider(self, rider: RiderBike) -> Envelope:
+        """The same table for a rider of the same shape (mass, C_dA, power, μ may differ)."""
+        from descent_env.gg_table import shape_params
+
+        if shape_params(rider) != shape_params(self.rider):
+            raise ValueError(
+                "with_rider: the shape parameters (h, w, b, braking, roll limit) differ; build a new table"
+            )
+        return Envelope(
+            rider,
+            self.mu_grid,
+            self.beta_rad,
+            self.center_tau,
+            self.rho_tau,
+            self.coef,
+            self.key,
+            self.build_s,
+        )
+
+    # ------------------------------------------------------------------ the shape
+    def rho(self, beta: Any, mu: Any = None) -> np.ndarray:
+        """Radius of the τ-shape about c in direction β (from +τ_y), at friction μ."""
+        beta = np.asarray(beta, dtype=float)
+        i, w = self._mu_weights(mu)
+        j, t = _spline_cell(beta, self.beta_rad[1] - self.beta_rad[0], len(self.beta_rad), np)
+        r0 = _horner(self.coef[i, j], t)
+        r1 = _horner(self.coef[np.minimum(i + 1, len(self.mu_grid) - 1), j], t)
+        return r0 + w * (r1 - r0)
+
+    def _mu_weights(self, mu: Any) -> tuple[np.ndarray, np.ndarray]:
+        mu = np.asarray(self.rider.mu if mu is None else mu, dtype=float)
+        lo, hi = self.mu_grid[0], self.mu_grid[-1]
+        if not np.isfinite(mu).all() or (mu < lo - 1e-12).any() or (mu > hi + 1e-12).any():
+            raise ValueError(f"envelope: mu must lie in the table's range [{lo}, {hi}], got {mu}")
+        i = np.clip(np.searchsorted(self.mu_grid, mu, side="right") - 1, 0, len(self.mu_grid) - 2)
+        w = (mu - self.mu_grid[i]) / (self.mu_grid[i + 1] - self.mu_grid[i])
+        return i, w
+
+    # ------------------------------------------------------------------ accelerations
+    def tau(self, ax: Any, ay: Any, loads: Loads) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(τ_x, τ_y, nu, π) of accelerations (a_x, a_y) under ``loads``."""
+        m = self.rider.mass_kg
+        nu = np.asarray(loads.a_z, dtype=float) - loads.g_z
+        v = np.asarray(loads.v_mps, dtype=float)
+        tx = (np.asarray(ax, dtype=float) - loads.g_x + self.rider.drag_n(v) / m) / nu
+        ty = (np.asarray(ay, dtype=float) - loads.g_y) / nu
+        return tx, ty, nu, self.rider.max_power_w / (m * v * nu)
+
+    def _accel(self, tx: Any, ty: Any, loads: Loads, nu: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Inverse of :meth:`tau`."""
+        drag = self.rider.drag_n(np.asarray(loads.v_mps, dtype=float)) / self.rider.mass_kg
+        return tx * nu + loads.g_x - drag, ty * nu + loads.g_y
+
+    def usage(self, ax: Any, ay: Any, loads: Loads, margin_mps2: float = 0.0, mu: Any = None) -> np.ndarray:
+        """The gauge of (a_x, a_y) about the interior point: ≤ 1 feasible, 1 on the edge
+        (inf where the road carries no load)."""
+        tx, ty, nu, pi = self.tau(ax, ay, loads)
+        return self._gauge(tx, ty, nu, pi, margin_mps2, mu)
+
+    def _gauge(self, tx, ty, nu, pi, margin_mps2, mu) -> np.ndarray:
+        cx, cy = self.center_tau
+        dx, dy = tx - cx, ty - cy
+        rho = np.maximum(self.rho(np.arctan2(dx, dy), mu) - margin_mps2 / np.maximum(nu, _TINY), _TINY)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            power = np.where(dx > 0, dx / (pi - cx), 0.0)
+        out = np.maximum(np.hypot(dx, dy) / rho, power)
+        return np.where(nu > 0, out, np.inf)
+
+    def feasible(
+        self, ax: Any, ay: Any, loads: Loads, margin_mps2: float = 0.0, mu: Any = None
+    ) -> np.ndarray:
+        return self.usage(ax, ay, loads, margin_mps2, mu) <= 1.0 + 1e-12
+
+    def clip(
+        self, ax: Any, ay: Any, loads: Loads, margin_mps2: float = 0.0, mu: Any = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Project (a_x, a_y) onto the envelope along the ray from its interior point:
+        (a_x, a_y, clipped). Feasible requests come back unchanged. Where the road
+        carries no load the only acceleration is the ballistic one (no tyre force)."""
+        ax, ay = np.asarray(ax, dtype=float), np.asarray(ay, dtype=float)
+        if np.isnan(ax).any() or np.isnan(ay).any():
+            raise ValueError("envelope.clip: NaN acceleration requested")
+        tx, ty, nu, pi = self.tau(ax, ay, loads)
+        u = self._gauge(tx, ty, nu, pi, margin_mps2, mu)
+        clipped = u > 1.0
+        scale = np.where(clipped & np.isfinite(u), 1.0 / np.where(clipped, u, 1.0), 1.0)
+        cx, cy = self.center_tau
+        tx_c = np.where(np.isfinite(u), cx + (tx - cx) * scale, 0.0)
+        ty_c = np.where(np.isfinite(u), cy + (ty - cy) * scale, 0.0)
+        ax_c, ay_c = self._accel(tx_c, ty_c, loads, np.maximum(nu, 0.0))
+        return np.where(clipped, ax_c, ax), np.where(clipped, ay_c, ay), clipped
+
+    def radius(
+        self, alpha_rad: Any, loads: Loads, margin_mps2: float = 0.0, mu: Any = None, far: bool = True
+    ) -> np.ndarray:
+        """Boundary radius (m/s²) in direction α (from +a_y; a = r (sin α, cos α)) seen
+        from a = 0: where the ray first leaves the envelope (``far``) or first enters it
+        (0 from a feasible origin). NaN where the ray misses the envelope."""
+        alpha = np.asarray(alpha_rad, dtype=float)
+        tx0, ty0, nu, pi = self.tau(0.0, 0.0, loads)
+        ex, ey = np.sin(alpha) / nu, np.cos(alpha) / nu  # τ per unit radius
+        t_near, t_far = self._ray(tx0, ty0, ex, ey, nu, pi, margin_mps2, mu)
+        return t_far if far else t_near
+
+    def _ray(self, tx0, ty0, ex, ey, nu, pi, margin, mu, samples: int = 48):
+        """First entry and the exit after it of the ray τ0 + t e (t ≥ 0) through the
+        feasible set. The τ-shape is star-shaped about c but not convex (the stoppie and
+        wheelie edges curve outwards with lean), so a ray from elsewhere may leave and
+        re-enter it: the feasible stretch that matters is the first. It is found on
+        ``samples`` points up to the last exit of the shape, then refined."""
+        cx, cy = self.center_tau
+        arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (tx0, ty0, ex, ey, nu, pi)))
+        shape = arrays[0].shape
+        tx0, ty0, ex, ey, nu, pi = (a.ravel() for a in arrays)
+        mu = None if mu is None or np.ndim(mu) == 0 else np.broadcast_to(mu, shape).ravel()
+        shrink = margin / np.maximum(nu, _TINY)
+
+        def gauge(t, k):
+            m = mu if mu is None else mu[k]
+            return self._gauge(tx0[k] + t * ex[k], ty0[k] + t * ey[k], nu[k], pi[k], margin, m)
+
+        def h(t, k):  # signed distance past the ρ edge, and its t-derivative
+            dx, dy = tx0[k] + t * ex[k] - cx, ty0[k] + t * ey[k] - cy
+            r = np.maximum(np.hypot(dx, dy), _TINY)
+            beta = np.arctan2(dx, dy)
+            m = mu if mu is None else mu[k]
+            f = r - (self.rho(beta, m) - shrink[k])
+            return f, (dx * ex[k] + dy * ey[k]) / r - self._drho(beta, m) * (dy * ex[k] - dx * ey[k]) / r**2
+
+        def newton(lo, hi, k):  # root of h in [lo, hi] with h(lo) <= 0 < h(hi)
+            t = hi.copy()
+            for _ in range(60):
+                f, df = h(t, k)
+                done = np.abs(f) < 1e-13
+                if done.all():
+                    break
+                ins = f <= 0
+                lo, hi = np.where(ins, t, lo), np.where(ins, hi, t)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    step = t - f / df
+                t = np.where(done, t, np.where((step >= lo) & (step <= hi), step, 0.5 * (lo + hi)))
+            return t
+
+        every = np.arange(tx0.size)
+        norm = np.sqrt(ex**2 + ey**2)
+        t_out = (np.hypot(tx0 - cx, ty0 - cy) + self.rho_tau.max() + 1.0) / norm  # past the shape
+        # the last exit of the ρ part bounds the search
+        t_last = newton(np.zeros_like(t_out), t_out, every)
+        grid = np.linspace(0.0, 1.0, samples + 1)
+        ts = t_last[:, None] * grid  # (N, samples+1), includes the origin
+        ins = gauge(ts, (every[:, None])) <= 1.0
+        rows = np.arange(tx0.size)
+        first_in = np.argmax(ins, axis=1)
+        hit = ins[rows, first_in]
+        after = ins & (np.arange(samples + 1) >= first_in[:, None])
+        # first sample outside after the entry (samples: the end point t_last counts as outside)
+        out_after = ~after & (np.arange(samples + 1) > first_in[:, None])
+        first_out = np.where(out_after.any(axis=1), np.argmax(out_after, axis=1), samples)
+        # entry: bisection between the last outside and the first inside sample
+        a = ts[rows, np.maximum(first_in - 1, 0)]
+        b = ts[rows, first_in]
+        for _ in range(50):
+            mid = 0.5 * (a + b)
+            ok = gauge(mid, every) <= 1.0
+            a, b = np.where(ok, a, mid), np.where(ok, mid, b)
+        t_near = np.where(first_in == 0, 0.0, b)
+        # exit: in [last inside, first outside] the ρ part by Newton, or the power line
+        lo = ts[rows, np.maximum(first_out - 1, 0)]
+        hi = np.where(first_out < samples, ts[rows, first_out], t_last)
+        rho_out = h(hi, every)[0] > 0
+        t_rho = np.where(rho_out, newton(lo, np.where(rho_out, hi, lo + 1.0), every), np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_pow = np.where(ex > 0, (pi - tx0) / ex, np.inf)
+        t_exit = np.minimum(np.where(rho_out, t_rho, hi), t_pow)
+        valid = hit & (nu > 0) & (t_exit >= t_near)
+        return np.where(valid, t_near, np.nan).reshape(shape), np.where(valid, t_exit, np.nan).reshape(shape)
+
+    def _drho(self, beta: np.ndarray, mu: Any) -> np.ndarray:
+        i, w = self._mu_weights(mu)
+        j, t = _spline_cell(beta, self.beta_rad[1] - self.beta_rad[0], len(self.beta_rad), np)
+        d0 = _horner_derivative(self.coef[i, j], t)
+        d1 = _horner_derivative(self.coef[np.minimum(i + 1, len(self.mu_grid) - 1), j], t)
+        return d0 + w * (d1 - d0)
+
+    def boundary(
+        self, loads: Loads, n_directions: int = 72, margin_mps2: float = 0.0, mu: Any = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(α, a_x, a_y) around the envelope of one point (scalar loads). Uniform in α
+        from a = 0 when a = 0 is feasible; otherwise uniform about the interior point."""
+        alpha = -np.pi + 2 * np.pi * np.arange(n_directions) / n_directions
+        if bool(self.feasible(0.0, 0.0, loads, margin_mps2, mu)):
+            r = self.radius(alpha, loads, margin_mps2, mu)
+            return alpha, r * np.sin(alpha), r * np.cos(alpha)
+        tx0, ty0, nu, pi = self.tau(0.0, 0.0, loads)
+        cx, cy = self.center_tau
+        ex, ey = np.sin(alpha), np.cos(alpha)  # rays from c in τ-space
+        _, t = self._ray(cx, cy, ex, ey, nu, pi, margin_mps2, mu)
+        ax, ay = self._accel(cx + t * ex, cy + t * ey, loads, nu)
+        return np.arctan2(ax, ay), ax, ay
+
+    def limits(self, loads: Loads, margin_mps2: float = 0.0, mu: Any = None) -> dict[str, float]:
+        """The envelope's extent along the axes through a = 0 (scalar loads): the
+        strongest braking, the strongest forward acceleration (negative if it cannot
+        hold its speed), and the largest lateral accelerations to the left and right."""
+        out = {}
+        for name, fwd, back in (("x", np.pi / 2, -np.pi / 2), ("y", 0.0, np.pi)):
+            far_f, far_b = (float(self.radius(a, loads, margin_mps2, mu)) for a in (fwd, back))
+            near_f, near_b = (float(self.radius(a, loads, margin_mps2, mu, far=False)) for a in (fwd, back))
+            hi = far_f if np.isfinite(far_f) else -near_b
+            lo = -far_b if np.isfinite(far_b) else near_f
+            out[name] = (lo, hi)
+        return {
+            "max_brake_mps2": -out["x"][0],
+            "max_accel_mps2": out["x"][1],
+            "max_lateral_left_mps2": out["y"][1],
+            "max_lateral_right_mps2": -out["y"][0],
+        }
+
+    # ------------------------------------------------------------------ CasADi
+    def casadi_constraints(
+        self, ax: Any, ay: Any, loads: Loads, margin_mps2: float = 0.0, mu: float | None = None
+    ):
+        """(g_shape, g_power), both ≤ 0 when feasible, as CasADi expressions of symbolic
+        accelerations and loads: g_shape = |τ − c|² / ρ_δ(β)² − 1 (C¹; its gradient is
+        bounded and 0 at τ = c, where the angle is undefined and the expression is −1),
+        g_power = τ_x − π (linear in τ; usable with P_max = 0)."""
+        import casadi as ca
+
+        coef = self.slice_coefficients(mu)
+        m = self.rider.mass_kg
+        nu = loads.a_z - loads.g_z
+        tx = (ax - loads.g_x + self.rider.drag_n(loads.v_mps) / m) / nu
+        ty = (ay - loads.g_y) / nu
+        cx, cy = (float(c) for c in self.center_tau)
+        dx, dy = tx - cx, ty - cy
+        r2 = dx**2 + dy**2
+        beta = ca.atan2(dx, dy)
+        j, t = _spline_cell(beta, float(self.beta_rad[1] - self.beta_rad[0]), len(self.beta_rad), ca)
+        pieces = [
+            ca.interpolant(f"gg_c{k}", "linear", [np.arange(len(coef), dtype=float)], coef[:, k])
+            for k in range(4)
+        ]
+        rho = _horner([p(j) for p in pieces], t, stacked=False) - margin_mps2 / nu
+        g_shape = ca.if_else(r2 > _TINY, r2 / rho**2, 0.0) - 1.0
+        g_power = tx - self.rider.max_power_w / (m * loads.v_mps * nu)
+        return g_shape, g_power
+
+    def slice_coefficients(self, mu: float | None = None) -> np.ndarray:
+        """Spline coefficients (n_beta, 4) of the shape at one μ (linear in μ)."""
+        i, w = self._mu_weights(mu)
+        i, w = int(i), float(w)
+        return self.coef[i] + w * (self.coef[min(i + 1, len(self.mu_grid) - 1)] - self.coef[i])
+
+
+def _periodic_spline_coefficients(beta: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """Coefficients (n_mu, n_beta, 4), lowest power first, of periodic cubic splines."""
+    period = np.append(beta, beta[0] + 2 * np.pi)
+    out = np.empty((rho.shape[0], len(beta), 4))
+    for i, row in enumerate(rho):
+        cs = CubicSpline(period, np.append(row, row[0]), bc_type="periodic")
+        out[i] = cs.c[::-1].T  # scipy stores the highest power first
+    return out
+
+
+def _spline_cell(beta: Any, dbeta: float, n: int, xp: ModuleType):
+    """Cell index j and offset t of angle β on the uniform periodic grid from −π."""
+    u = (beta + np.pi) / dbeta
+    j = xp.floor(u)
+    t = (u - j) * dbeta
+    if xp is np:
+        return np.mod(j.astype(np.intp), n), t
+    return xp.if_else(j >= n, j - n, xp.if_else(j < 0, j + n, j)), t
+
+
+def _horner(c: Any, t: Any, stacked: bool = True) -> Any:
+    c0, c1, c2, c3 = (c[..., k] for k in range(4)) if stacked else c
+    return c0 + t * (c1 + t * (c2 + t * c3))
+
+
+def _horner_derivative(c: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return c[..., 1] + t * (2 * c[..., 2] + 3 * t * c[..., 3])
+
+
+@lru_cache(maxsize=8)
+def _cached(path: Path, rider: RiderBike) -> Envelope:
+    return Envelope.load(path, rider)
