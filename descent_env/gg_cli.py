@@ -60,8 +60,8 @@ def _run(args: argparse.Namespace) -> int:
     rider = rider_from_args(args)
     if args.action == "build":
         env = Envelope.for_rider(rider, rebuild=True, verbose=True)
-        print(json.dumps({"key": env.key, "build_s": round(env.build_s, 2), "mu_grid": [float(m) for m in env.mu_grid],
-                          "directions": len(env.beta_rad)}))  # fmt: skip
+        info = {"key": env.key, "build_s": round(env.build_s, 2), "directions": len(env.beta_rad)}
+        print(json.dumps({**info, "mu_grid": [float(m) for m in env.mu_grid]}))
         return 0
     if args.action == "sensitivity":
         if not args.output:
