@@ -227,12 +227,29 @@ class Envelope:
         ax_c, ay_c = self._accel(tx_c, ty_c, loads, np.maximum(nu, 0.0))
         return np.where(clipped, ax_c, ax), np.where(clipped, ay_c, ay), clipped
 
-    def radius(
+    def center_accel(self, loads: Loads) -> tuple[np.ndarray, np.ndarray]:
+        """The acceleration of the interior point c, the origin of :meth:`radius`."""
+        _, _, nu, _ = self.tau(0.0, 0.0, loads)
+        return self._accel(self.center_tau[0], self.center_tau[1], loads, nu)
+
+    def radius(self, alpha_rad: Any, loads: Loads, margin_mps2: float = 0.0, mu: Any = None) -> np.ndarray:
+        """Boundary radius (m/s²) in direction α (from +a_y) about the envelope's interior
+        point: a = a_c + r (sin α, cos α) (:meth:`center_accel`). The database's own
+        polar form, a direct lookup: r = min(ρ_δ(α), (π − c_x) / sin α) · nu."""
+        alpha = np.asarray(alpha_rad, dtype=float)
+        _, _, nu, pi = self.tau(0.0, 0.0, loads)
+        rho = np.maximum(self.rho(alpha, mu) - margin_mps2 / np.maximum(nu, _TINY), 0.0)
+        s = np.sin(alpha)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            power = np.where(s > 0, (pi - self.center_tau[0]) / s, np.inf)
+        return np.where(nu > 0, np.minimum(rho, power) * nu, np.nan)
+
+    def radius_from_origin(
         self, alpha_rad: Any, loads: Loads, margin_mps2: float = 0.0, mu: Any = None, far: bool = True
     ) -> np.ndarray:
-        """Boundary radius (m/s²) in direction α (from +a_y; a = r (sin α, cos α)) seen
-        from a = 0: where the ray first leaves the envelope (``far``) or first enters it
-        (0 from a feasible origin). NaN where the ray misses the envelope."""
+        """The thesis's radius: in direction α (a = r (sin α, cos α)) seen from a = 0,
+        where the ray first leaves the envelope (``far``) or first enters it (0 from a
+        feasible origin). NaN where the ray misses. A ray cast: slower than :meth:`radius`."""
         alpha = np.asarray(alpha_rad, dtype=float)
         tx0, ty0, nu, pi = self.tau(0.0, 0.0, loads)
         ex, ey = np.sin(alpha) / nu, np.cos(alpha) / nu  # τ per unit radius
@@ -249,18 +266,19 @@ class Envelope:
         arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (tx0, ty0, ex, ey, nu, pi)))
         shape = arrays[0].shape
         tx0, ty0, ex, ey, nu, pi = (a.ravel() for a in arrays)
-        mu = None if mu is None or np.ndim(mu) == 0 else np.broadcast_to(mu, shape).ravel()
+        per_ray = mu is not None and np.ndim(mu) > 0
+        mu = np.broadcast_to(mu, shape).ravel() if per_ray else mu
         shrink = margin / np.maximum(nu, _TINY)
 
         def gauge(t, k):
-            m = mu if mu is None else mu[k]
+            m = mu[k] if per_ray else mu
             return self._gauge(tx0[k] + t * ex[k], ty0[k] + t * ey[k], nu[k], pi[k], margin, m)
 
         def h(t, k):  # signed distance past the ρ edge, and its t-derivative
             dx, dy = tx0[k] + t * ex[k] - cx, ty0[k] + t * ey[k] - cy
             r = np.maximum(np.hypot(dx, dy), _TINY)
             beta = np.arctan2(dx, dy)
-            m = mu if mu is None else mu[k]
+            m = mu[k] if per_ray else mu
             f = r - (self.rho(beta, m) - shrink[k])
             return f, (dx * ex[k] + dy * ey[k]) / r - self._drho(beta, m) * (dy * ex[k] - dx * ey[k]) / r**2
 
@@ -294,13 +312,15 @@ class Envelope:
         out_after = ~after & (np.arange(samples + 1) > first_in[:, None])
         first_out = np.where(out_after.any(axis=1), np.argmax(out_after, axis=1), samples)
         # entry: bisection between the last outside and the first inside sample
-        a = ts[rows, np.maximum(first_in - 1, 0)]
-        b = ts[rows, first_in]
-        for _ in range(50):
-            mid = 0.5 * (a + b)
-            ok = gauge(mid, every) <= 1.0
-            a, b = np.where(ok, a, mid), np.where(ok, mid, b)
-        t_near = np.where(first_in == 0, 0.0, b)
+        t_near = np.zeros_like(t_out)
+        late = np.flatnonzero(first_in > 0)
+        if late.size:
+            a, b = ts[late, first_in[late] - 1], ts[late, first_in[late]]
+            for _ in range(50):
+                mid = 0.5 * (a + b)
+                ok = gauge(mid, late) <= 1.0
+                a, b = np.where(ok, a, mid), np.where(ok, mid, b)
+            t_near[late] = b
         # exit: in [last inside, first outside] the ρ part by Newton, or the power line
         lo = ts[rows, np.maximum(first_out - 1, 0)]
         hi = np.where(first_out < samples, ts[rows, first_out], t_last)
@@ -326,7 +346,7 @@ class Envelope:
         from a = 0 when a = 0 is feasible; otherwise uniform about the interior point."""
         alpha = -np.pi + 2 * np.pi * np.arange(n_directions) / n_directions
         if bool(self.feasible(0.0, 0.0, loads, margin_mps2, mu)):
-            r = self.radius(alpha, loads, margin_mps2, mu)
+            r = self.radius_from_origin(alpha, loads, margin_mps2, mu)
             return alpha, r * np.sin(alpha), r * np.cos(alpha)
         tx0, ty0, nu, pi = self.tau(0.0, 0.0, loads)
         cx, cy = self.center_tau
@@ -341,8 +361,10 @@ class Envelope:
         hold its speed), and the largest lateral accelerations to the left and right."""
         out = {}
         for name, fwd, back in (("x", np.pi / 2, -np.pi / 2), ("y", 0.0, np.pi)):
-            far_f, far_b = (float(self.radius(a, loads, margin_mps2, mu)) for a in (fwd, back))
-            near_f, near_b = (float(self.radius(a, loads, margin_mps2, mu, far=False)) for a in (fwd, back))
+            far_f, far_b = (float(self.radius_from_origin(a, loads, margin_mps2, mu)) for a in (fwd, back))
+            near_f, near_b = (
+                float(self.radius_from_origin(a, loads, margin_mps2, mu, far=False)) for a in (fwd, back)
+            )
             hi = far_f if np.isfinite(far_f) else -near_b
             lo = -far_b if np.isfinite(far_b) else near_f
             out[name] = (lo, hi)

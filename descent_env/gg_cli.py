@@ -133,7 +133,7 @@ def sensitivity_figures(base: RiderBike, folder: Path, speed_mps: float = 10.0) 
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, values in SENSITIVITY.items():
-        fig, axes = plt.subplots(1, 2, figsize=(12, 6), constrained_layout=True, sharex=True, sharey=True)
+        fig, axes = plt.subplots(1, 2, figsize=(12, 6), constrained_layout=True)
         for ax, braking in zip(axes, ("optimal", "front_only"), strict=True):
             for value in values:
                 rider, pitch, bank = replace(base, braking=braking), 0.0, 0.0

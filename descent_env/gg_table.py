@@ -76,8 +76,11 @@ def _cases(rider: RiderBike) -> list[str]:
     return ["pedal", "coast"] if roll else ["rear-no-brake"]
 
 
+MAX_ITER = 500  # IPOPT iterations per batch
+
+
 @lru_cache(maxsize=8)
-def _batch_solver(case: str, k: int) -> ca.Function:
+def _batch_solver(case: str, k: int, max_iter: int) -> ca.Function:
     """K independent blocks: block i maximises ρ_i along direction β_i from c."""
     v = {name: ca.SX.sym(name, k) for name in ("xr", "yr", "nr", "xf", "yf", "nf", "phi", "rho", "s")}
     p = ca.SX.sym("p", 7 + 2 * k)  # h, w, b, mu, c_x, c_y, tan_roll, sin β (K), cos β (K)
@@ -120,7 +123,7 @@ def _batch_solver(case: str, k: int) -> ca.Function:
         "print_time": False,
         "ipopt.tol": 1e-10,
         "ipopt.acceptable_tol": 1e-9,
-        "ipopt.max_iter": 500,
+        "ipopt.max_iter": max_iter,
         "ipopt.sb": "yes",
     }
     solver = ca.nlpsol(f"gg_table_{case.replace('-', '_')}", "ipopt", nlp, opts)
@@ -144,7 +147,7 @@ def solve_shape(
     best = np.full(k, np.nan)
     statuses: dict[str, str] = {}
     for case in _cases(rider):
-        solver = _batch_solver(case, k)
+        solver = _batch_solver(case, k, MAX_ITER)
         nf0 = rider.front_load_share
         x0 = np.concatenate(
             [

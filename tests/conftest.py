@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -14,3 +16,17 @@ def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
         pytest.skip(f"real data folder {SHARED_DATA} is absent")
     return SHARED_DATA
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    # g-g databases built by the tests go to a fresh cache, not the user's
+    os.environ.setdefault("DESCENT_CACHE", tempfile.mkdtemp(prefix="descent-test-cache-"))
+
+
+@pytest.fixture(scope="session")
+def envelopes():
+    """The g-g envelope of the thesis rider for each braking strategy (built once)."""
+    from descent_env.envelope import Envelope
+    from descent_env.params import BRAKING_STRATEGIES, RiderBike
+
+    return {b: Envelope.for_rider(RiderBike(braking=b)) for b in BRAKING_STRATEGIES}
