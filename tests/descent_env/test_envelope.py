@@ -148,10 +148,10 @@ def test_casadi_constraint_has_no_nan_at_zero_or_the_center(envelopes) -> None:
 
 def test_wrong_file_and_version(tmp_path, envelopes) -> None:
     env = envelopes["optimal"]
+    centers = np.tile(env.center_tau, (len(env.mu_grid), 1))
     table = {
-        "version": np.array(1), "shape_params": np.array('{"braking": "front_only"}'),
-        "mu_grid": env.mu_grid, "beta_rad": env.beta_rad, "center_tau": np.tile(env.center_tau, (len(env.mu_grid), 1)),
-        "rho_tau": env.rho_tau, "key": np.array("x"),
+        "version": np.array(1), "shape_params": np.array('{"braking": "front_only"}'), "key": np.array("x"),
+        "mu_grid": env.mu_grid, "beta_rad": env.beta_rad, "center_tau": centers, "rho_tau": env.rho_tau,
     }  # fmt: skip
     path = tmp_path / "other.npz"
     np.savez(path, **table)
