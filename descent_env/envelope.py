@@ -112,9 +112,9 @@ class Envelope:
     ) -> Envelope:
         """The envelope of ``rider``: from the cache (by parameter hash) or built now
         (6-15 s on 2 cores for the default grid of μ and directions)."""
-        from descent_env.gg_table import MU_GRID, N_DIRECTIONS, build_table, cache_dir, table_key
+        from descent_env.gg_table import N_DIRECTIONS, build_table, cache_dir, mu_grid_for, table_key
 
-        mu_grid = MU_GRID if mu_grid is None else tuple(mu_grid)
+        mu_grid = mu_grid_for(rider) if mu_grid is None else tuple(mu_grid)
         n_directions = n_directions or N_DIRECTIONS
         if not (mu_grid[0] <= rider.mu <= mu_grid[-1]):
             raise ValueError(

@@ -35,8 +35,20 @@ import numpy as np
 from descent_env.params import RiderBike
 
 TABLE_VERSION = 1
-N_DIRECTIONS = 720
-MU_GRID = tuple(np.round(np.arange(0.20, 1.401, 0.05), 4))
+N_DIRECTIONS = 2880  # 0.125°: the spline rounds the shape's corners within 1e-3
+MU_GRID = tuple(np.round(np.arange(0.20, 1.401, 0.10), 4))
+_CHUNK = 180  # directions per batched NLP (IPOPT's time grows faster than linearly)
+
+
+def mu_grid_for(rider: RiderBike) -> tuple[float, ...]:
+    """The default μ grid with the rider's own μ added, so that it is exact."""
+    if not (MU_GRID[0] <= rider.mu <= MU_GRID[-1]):
+        raise ValueError(
+            f"RiderBike.mu: {rider.mu} lies outside the table's μ range [{MU_GRID[0]}, {MU_GRID[-1]}]"
+        )
+    return tuple(sorted(set(MU_GRID) | {round(float(rider.mu), 6)}))
+
+
 _PENALTY = 1e3
 _SLACK_TOL = 1e-7
 
@@ -106,7 +118,7 @@ def _batch_solver(case: str, k: int, max_iter: int) -> ca.Function:
     elif case == "no-pedal":
         ineq += [xr - s]
     elif case == "brake":
-        ineq += [xr - s, (xr * nf - xf * nr) ** 2 - s]
+        ineq += [xr - s, xr * nf - xf * nr - s, xf * nr - xr * nf - s]
     elif case == "drive":
         ineq += [-xr - s, xf**2 - s, phi**2 - phimax**2 - s]
     elif case == "coast":
@@ -201,18 +213,19 @@ def solve_shape(
 
 def build_table(
     rider: RiderBike,
-    mu_grid: tuple[float, ...] = MU_GRID,
+    mu_grid: tuple[float, ...] | None = None,
     n_directions: int = N_DIRECTIONS,
     processes: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Solve the shape for every μ of the grid (in ``processes`` worker processes,
-    default one per core); the arrays of an envelope file."""
+    default one per core); the arrays of an envelope file. The default grid of μ is
+    :func:`mu_grid_for` the rider."""
     t0 = time.perf_counter()
+    mu_grid = mu_grid_for(rider) if mu_grid is None else tuple(mu_grid)
     beta = -np.pi + 2 * np.pi * np.arange(n_directions) / n_directions
-    rho = np.empty((len(mu_grid), n_directions))
-    centers = np.empty((len(mu_grid), 2))
     c = center_tau(rider, min(mu_grid))
-    jobs = [(rider, float(mu), beta, c) for mu in mu_grid]
+    chunks = [beta[i : i + _CHUNK] for i in range(0, n_directions, _CHUNK)]
+    jobs = [(rider, float(mu), chunk, c) for mu in mu_grid for chunk in chunks]
     workers = min(len(jobs), os.cpu_count() or 1) if processes is None else processes
     if workers > 1:
         import multiprocessing as mp
@@ -222,16 +235,14 @@ def build_table(
             results = pool.starmap(solve_shape, jobs, chunksize=max(1, len(jobs) // (4 * workers)))
     else:
         results = [solve_shape(*job) for job in jobs]
-    for i, (row, _) in enumerate(results):
-        rho[i] = row
-        centers[i] = c
+    rho = np.concatenate([row for row, _ in results]).reshape(len(mu_grid), n_directions)
     return {
         "version": np.array(TABLE_VERSION),
         "shape_params": np.array(json.dumps(shape_params(rider), sort_keys=True)),
         "key": np.array(table_key(rider, mu_grid, n_directions)),
         "mu_grid": np.asarray(mu_grid, dtype=float),
         "beta_rad": beta,
-        "center_tau": centers,
+        "center_tau": np.tile(c, (len(mu_grid), 1)),
         "rho_tau": rho,
         "build_s": np.array(time.perf_counter() - t0),
     }

@@ -168,7 +168,9 @@ def test_wrong_file_and_version(tmp_path, envelopes) -> None:
 
 
 def test_cache_is_keyed_by_shape_parameters(envelopes) -> None:
-    again = Envelope.for_rider(RiderBike(mass_kg=70.0, cda_m2=0.2, mu=0.6))  # same shape: cache hit
+    again = Envelope.for_rider(
+        RiderBike(mass_kg=70.0, cda_m2=0.2, max_power_w=300.0)
+    )  # same shape: cache hit
     assert again.key == envelopes["optimal"].key
     assert again.rider.mass_kg == 70.0
 
