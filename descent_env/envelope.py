@@ -179,6 +179,8 @@ class Envelope:
         m = self.rider.mass_kg
         nu = np.asarray(loads.a_z, dtype=float) - loads.g_z
         v = np.asarray(loads.v_mps, dtype=float)
+        if not (v > 0).all():  # also catches NaN
+            raise ValueError(f"envelope: v_mps must be > 0 and finite, got {v[~(v > 0)].ravel()[:3]}")
         tx = (np.asarray(ax, dtype=float) - loads.g_x + self.rider.drag_n(v) / m) / nu
         ty = (np.asarray(ay, dtype=float) - loads.g_y) / nu
         return tx, ty, nu, self.rider.max_power_w / (m * v * nu)

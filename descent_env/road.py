@@ -14,7 +14,7 @@ from functools import cached_property
 
 import numpy as np
 
-from descent_env.errors import RoadDataError
+from descent_env.errors import RoadDataError, check_finite
 
 _ARRAY_FIELDS = (
     "s_m",
@@ -97,10 +97,7 @@ class Road:
                 n = a.size
             elif a.size != n:
                 raise RoadDataError(where, name, f"has {a.size} samples, s_m has {n}")
-            bad = ~np.isfinite(a)
-            if bad.any():
-                i = int(np.argmax(bad))
-                raise RoadDataError(where, name, f"non-finite value {a[i]} at index {i}")
+            check_finite(a, where, name)
             a.setflags(write=False)
             object.__setattr__(self, name, a)
         if n is None or n < 2:

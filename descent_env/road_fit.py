@@ -22,7 +22,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.linalg import solveh_banded
 
-from descent_env.errors import RoadDataError
+from descent_env.errors import RoadDataError, check_finite
 from descent_env.geometry import project_to_polyline
 from descent_env.road import Road, RoadSegment, SmoothingReport, tangent_vector
 
@@ -55,10 +55,7 @@ def check_points(xyz: np.ndarray, where: str, closed: bool = False) -> np.ndarra
         raise RoadDataError(where, "points", f"expected an (n, 3) array, got shape {xyz.shape}")
     if len(xyz) == 0:
         raise RoadDataError(where, "points", "no points (empty file?)")
-    bad = ~np.isfinite(xyz).all(axis=1)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise RoadDataError(where, "points", f"non-finite coordinate {xyz[i].tolist()} at point {i}")
+    check_finite(xyz, where, "points", lambda i: f"at point {i}")
     if closed and len(xyz) > 2 and np.linalg.norm(xyz[-1] - xyz[0]) < 1e-6:
         xyz = xyz[:-1]
     if len(xyz) < 2:
@@ -202,17 +199,11 @@ def bank_from_bounds(
 
 
 def _per_point(value: np.ndarray | float, n: int, where: str, field: str) -> np.ndarray:
-    a = (
-        np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
-        if np.ndim(value) == 0
-        else np.asarray(value, dtype=float)
-    )
+    a = np.asarray(value, dtype=float)
+    a = np.full(n, float(a)) if a.ndim == 0 else a
     if a.shape != (n,):
         raise RoadDataError(where, field, f"has {a.size} values for {n} points")
-    bad = ~np.isfinite(a)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise RoadDataError(where, field, f"non-finite value {a[i]} at point {i}")
+    check_finite(a, where, field, lambda i: f"at point {i}")
     return a
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from descent_env.errors import RoadDataError
+from descent_env.errors import RoadDataError, check_finite
 from descent_env.geometry import project_to_polyline
 from descent_env.road import Road, SmoothingReport
 from descent_env.road_fit import Smoothing, bank_from_bounds, fit_ribbon
@@ -75,10 +75,7 @@ def read_csv_columns(path: str | Path) -> dict[str, np.ndarray]:
                 raise RoadDataError(where, h, f"non-numeric value {v!r} at line {line}") from None
     out = {h: np.array(v) for h, v in cols.items()}
     for h, a in out.items():
-        bad = ~np.isfinite(a)
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise RoadDataError(where, h, f"non-finite value {a[i]} at line {data[i][0]}")
+        check_finite(a, where, h, lambda i: f"at line {data[i][0]}")
     return out
 
 

@@ -80,6 +80,9 @@ def test_clip_is_continuous(envelopes) -> None:
 def test_clip_rejects_nan(envelopes) -> None:
     with pytest.raises(ValueError, match="NaN"):
         envelopes["optimal"].clip(np.nan, 0.0, Loads(v_mps=5.0))
+    for v in (np.nan, 0.0, -3.0):
+        with pytest.raises(ValueError, match="v_mps must be > 0"):
+            envelopes["optimal"].usage(0.0, 0.0, Loads(v_mps=np.array([5.0, v])))
 
 
 def test_margin_shrinks_all_but_the_power_limit(envelopes) -> None:
