@@ -47,25 +47,34 @@ class BoundaryPoint:
     roll_rad: float
 
 
+def tyre_equations(xr, yr, nr, xf, yf, nf, phi, total_x, total_y, total_z, h, w, b, mu):
+    """The model's equations for the tyre forces, any consistent force unit (CasADi).
+
+    ``total_*`` are what the tyres must supply together: T_x = m(a_x − g_x) + F_d,
+    T_y = m(a_y − g_y), N = m(a_z − g_z). Returns (equalities = 0, friction circles <= 0).
+    """
+    yg, zg = h * ca.sin(phi), h * ca.cos(phi)  # CoM above the contact line, leaning by φ
+    equalities = [
+        xr + xf - total_x,  # force balance x
+        yr + yf - total_y,  # force balance y
+        nr + nf - total_z,  # force balance z
+        zg * (yr + yf) - yg * (nr + nf),  # moment about x (roll): lean balances the side force
+        b * nr - (w - b) * nf - zg * (xr + xf),  # moment about y (pitch): load transfer
+        (w - b) * yf - b * yr + yg * (xr + xf),  # moment about z (yaw)
+    ]
+    circles = [xr**2 + yr**2 - (mu * nr) ** 2, xf**2 + yf**2 - (mu * nf) ** 2]
+    return equalities, circles
+
+
 def _nlp(equal_engagement: bool) -> ca.Function:
     x = ca.SX.sym("x", len(_X))
     p = ca.SX.sym("p", len(_P))
     xr, yr, nr, xf, yf, nf, phi, r = (x[i] for i in range(len(_X)))
-    h, w, b, mu, drag, _power, gx, gy, gz, az, sin_a, cos_a, a0x, a0y = (p[i] for i in range(len(_P)))
+    h, w, b, mu, drag, power, gx, gy, gz, az, sin_a, cos_a, a0x, a0y = (p[i] for i in range(len(_P)))
     ax = a0x + r * sin_a  # accelerations in units of g
     ay = a0y + r * cos_a
-    yg, zg = h * ca.sin(phi), h * ca.cos(phi)  # CoM relative to the contact line
-    g = [
-        xr + xf - drag + gx - ax,  # force balance x
-        yr + yf + gy - ay,  # force balance y
-        nr + nf + gz - az,  # force balance z (az: the surface's normal acceleration)
-        zg * (yr + yf) - yg * (nr + nf),  # moment about x (roll): lean balances the side force
-        b * nr - (w - b) * nf - zg * (xr + xf),  # moment about y (pitch): load transfer
-        (w - b) * yf - b * yr + yg * (xr + xf),  # moment about z (yaw)
-        xr**2 + yr**2 - (mu * nr) ** 2,  # rear friction circle <= 0
-        xf**2 + yf**2 - (mu * nf) ** 2,  # front friction circle <= 0
-        xr - _power,  # power: X_r v <= P_max  (power = P_max / (m g v))
-    ]
+    eq, circles = tyre_equations(xr, yr, nr, xf, yf, nf, phi, ax - gx + drag, ay - gy, az - gz, h, w, b, mu)
+    g = [*eq, *circles, xr - power]  # power: X_r v <= P_max  (power = P_max / (m g v))
     if equal_engagement:
         g.append(xr * nf - xf * nr)  # X_r / N_r = X_f / N_f
     nlp = {"x": x, "p": p, "f": -r, "g": ca.vertcat(*g)}

@@ -32,6 +32,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from descent_env.gg_model import tyre_equations
 from descent_env.params import RiderBike
 
 TABLE_VERSION = 1
@@ -95,23 +96,16 @@ MAX_ITER = 500  # IPOPT iterations per batch
 def _batch_solver(case: str, k: int, max_iter: int) -> ca.Function:
     """K independent blocks: block i maximises ρ_i along direction β_i from c."""
     v = {name: ca.SX.sym(name, k) for name in ("xr", "yr", "nr", "xf", "yf", "nf", "phi", "rho", "s")}
-    p = ca.SX.sym("p", 7 + 2 * k)  # h, w, b, mu, c_x, c_y, tan_roll, sin β (K), cos β (K)
+    p = ca.SX.sym("p", 7 + 2 * k)  # h, w, b, mu, c_x, c_y, φ_max, sin β (K), cos β (K)
     h, w, b, mu, cx, cy, phimax = (p[i] for i in range(7))
     sin_b, cos_b = p[7 : 7 + k], p[7 + k :]
     xr, yr, nr, xf, yf, nf, phi, rho, s = (
         v[n] for n in ("xr", "yr", "nr", "xf", "yf", "nf", "phi", "rho", "s")
     )
-    tx, ty = cx + rho * sin_b, cy + rho * cos_b  # total tyre force over N (= a / g here)
-    yg, zg = h * ca.sin(phi), h * ca.cos(phi)
-    eq = [
-        xr + xf - tx,
-        yr + yf - ty,
-        nr + nf - 1,
-        zg * (yr + yf) - yg * (nr + nf),
-        b * nr - (w - b) * nf - zg * (xr + xf),
-        (w - b) * yf - b * yr + yg * (xr + xf),
-    ]
-    ineq = [xr**2 + yr**2 - (mu * nr) ** 2, xf**2 + yf**2 - (mu * nf) ** 2]  # <= 0
+    # forces over N: the tyres supply τ = c + ρ (sin β, cos β) and a unit normal load
+    eq, ineq = tyre_equations(
+        xr, yr, nr, xf, yf, nf, phi, cx + rho * sin_b, cy + rho * cos_b, 1.0, h, w, b, mu
+    )
     # case conditions, softened: each <= s (or |.| <= s)
     if case == "pedal":
         ineq += [-xr - s, phi**2 - phimax**2 - s]
