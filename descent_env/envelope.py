@@ -397,14 +397,23 @@ class Envelope:
         r2 = dx**2 + dy**2
         beta = ca.atan2(dx, dy)
         j, t = _spline_cell(beta, float(self.beta_rad[1] - self.beta_rad[0]), len(self.beta_rad), ca)
-        pieces = [
-            ca.interpolant(f"gg_c{k}", "linear", [np.arange(len(coef), dtype=float)], coef[:, k])
-            for k in range(4)
-        ]
-        rho = _horner([p(j) for p in pieces], t, stacked=False) - margin_mps2 / nu
+        # one lookup of the cell's four coefficients (a linear interpolant hit at its nodes)
+        lookup = ca.interpolant("gg_cell", "linear", [np.arange(len(coef), dtype=float)], coef.ravel())
+        c = lookup(j)
+        rho = _horner([c[k] for k in range(4)], t, stacked=False) - margin_mps2 / nu
         g_shape = ca.if_else(r2 > _TINY, r2 / rho**2, 0.0) - 1.0
         g_power = tx - self.rider.max_power_w / (m * loads.v_mps * nu)
         return g_shape, g_power
+
+    def casadi_function(self, margin_mps2: float = 0.0, mu: float | None = None):
+        """:meth:`casadi_constraints` as a CasADi Function of
+        (a_x, a_y, v, g_x, g_y, g_z, a_z) → (g_shape, g_power), built once per (δ, μ)."""
+        return _casadi_function(self, float(margin_mps2), None if mu is None else float(mu))
+
+    def chord(self, mu: float | None = None, n: int = 2001) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The shape's vertical chords: τ_y grid and the lowest and highest τ_x on the
+        shape's edge at each τ_y (no power limit); for quasi-steady speed profiles."""
+        return _chord(self, None if mu is None else float(mu), n)
 
     def slice_coefficients(self, mu: float | None = None) -> np.ndarray:
         """Spline coefficients (n_beta, 4) of the shape at one μ (linear in μ)."""
@@ -445,3 +454,31 @@ def _horner_derivative(c: np.ndarray, t: np.ndarray) -> np.ndarray:
 @lru_cache(maxsize=8)
 def _cached(path: Path, rider: RiderBike) -> Envelope:
     return Envelope.load(path, rider)
+
+
+@lru_cache(maxsize=32)
+def _casadi_function(env: Envelope, margin_mps2: float, mu: float | None):
+    import casadi as ca
+
+    x = ca.SX.sym("x", 7)
+    g_shape, g_power = env.casadi_constraints(
+        x[0], x[1], Loads(*(x[i] for i in range(2, 7))), margin_mps2, mu
+    )
+    return ca.Function("gg", [x[0], x[1], x[2], x[3], x[4], x[5], x[6]], [g_shape, g_power])
+
+
+@lru_cache(maxsize=32)
+def _chord(env: Envelope, mu: float | None, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    beta = np.linspace(-np.pi, np.pi, 4 * len(env.beta_rad) + 1)
+    rho = env.rho(beta, mu)
+    px, py = env.center_tau[0] + rho * np.sin(beta), env.center_tau[1] + rho * np.cos(beta)
+    ty = np.linspace(py.min(), py.max(), n)
+    lo, hi = np.full(n, np.inf), np.full(n, -np.inf)
+    x0, x1, y0, y1 = px[:-1], px[1:], py[:-1], py[1:]
+    for j, y in enumerate(ty):  # each edge crossing the line τ_y = y
+        cross = (np.minimum(y0, y1) <= y) & (np.maximum(y0, y1) >= y) & (y0 != y1)
+        xs = x0[cross] + (y - y0[cross]) * (x1[cross] - x0[cross]) / (y1[cross] - y0[cross])
+        if xs.size:
+            lo[j], hi[j] = xs.min(), xs.max()
+    ok = np.isfinite(lo)
+    return ty[ok], lo[ok], hi[ok]

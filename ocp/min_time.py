@@ -1,0 +1,243 @@
+"""The minimum-time OCP in the spatial domain (DESIGN §5): declare → transcribe → solve →
+sample.
+
+States (n, χ, v), controls (a_x, a_y), cost t = ∫ ds / ṡ. Direct collocation with the
+trapezoidal rule on a uniform grid in s; controls linear between nodes; the state
+equations from :mod:`descent_env.dynamics` (xp = casadi) and, at every node, the g-g
+envelope's smooth constraint (:meth:`Envelope.casadi_function`) under the node's loads:
+gravity rotated into the driving frame and the normal acceleration of the 3D road.
+Exact derivatives through CasADi; IPOPT. Variables are scaled (v by 10 m/s, a by g).
+The initial guess is the quasi-steady forward-backward profile on the centerline (or a
+previous Solution: warm start). When IPOPT does not converge the Solution says so and
+carries the solver's status; it is never presented as optimal.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import casadi as ca
+import numpy as np
+
+from descent_env import dynamics as dyn
+from descent_env.envelope import Envelope
+from descent_env.params import GRAVITY_MPS2, RiderBike
+from descent_env.road import Road
+from ocp.qss import qss_profile
+from ocp.solution import Solution
+
+V_SCALE = 10.0
+A_SCALE = GRAVITY_MPS2
+CHI_MAX_RAD = 1.2
+
+
+@dataclass(frozen=True)
+class OcpOptions:
+    """Options of :func:`solve_min_time`. Give ``nodes`` or ``spacing_m`` (default 2 m).
+
+    ``v0_mps`` None leaves the start speed free (rarely wanted: the optimum then starts
+    as fast as the first bend allows); ``n0_m``/``chi0_rad`` None leave them free.
+    """
+
+    nodes: int | None = None
+    spacing_m: float | None = None
+    s_start_m: float | None = None
+    s_end_m: float | None = None
+    v0_mps: float | None = 10.0
+    n0_m: float | None = 0.0
+    chi0_rad: float | None = 0.0
+    gg_margin_mps2: float = 0.0
+    lateral_margin_m: float = 0.0
+    v_min_mps: float = 1.0
+    v_max_mps: float = 40.0
+    max_iter: int = 1000
+    tol: float = 1e-8
+    verbose: bool = False
+
+
+def node_grid(road: Road, options: OcpOptions) -> np.ndarray:
+    a = road.s_m[0] if options.s_start_m is None else float(options.s_start_m)
+    b = road.s_m[-1] if options.s_end_m is None else float(options.s_end_m)
+    if not (road.s_m[0] <= a < b <= road.s_m[-1] + 1e-9):
+        raise ValueError(f"OCP: s range [{a}, {b}] m must lie within the road's [0, {road.length_m:.1f}] m")
+    if options.nodes is not None and options.spacing_m is not None:
+        raise ValueError("OCP: give nodes or spacing_m, not both")
+    if options.nodes is not None:
+        if options.nodes < 3:
+            raise ValueError(f"OCP: nodes must be >= 3, got {options.nodes}")
+        n = int(options.nodes)
+    else:
+        spacing = 2.0 if options.spacing_m is None else float(options.spacing_m)
+        if not spacing > 0:
+            raise ValueError(f"OCP: spacing_m must be > 0, got {spacing}")
+        n = max(int(round((b - a) / spacing)) + 1, 3)
+    return np.linspace(a, b, n)
+
+
+def check_problem(road: Road, rider: RiderBike, s: np.ndarray, options: OcpOptions) -> None:
+    """Clear errors before IPOPT starts: margins, start state, grid against curvature."""
+    wl = road.interp(s, "width_left_m") - options.lateral_margin_m
+    wr = road.interp(s, "width_right_m") - options.lateral_margin_m
+    if (wl + wr <= 0).any():
+        i = int(np.argmax(wl + wr <= 0))
+        raise ValueError(
+            f"OCP: the road ({road.interp(s[i], 'width_left_m') + road.interp(s[i], 'width_right_m'):.2f} m wide "
+            f"at s = {s[i]:.1f} m) is narrower than the lateral margins (2 x {options.lateral_margin_m} m)"
+        )
+    if options.v0_mps is not None and not (options.v0_mps > 0):
+        raise ValueError(f"OCP: v0_mps must be > 0, got {options.v0_mps}")
+    if options.n0_m is not None and not (-wr[0] <= options.n0_m <= wl[0]):
+        raise ValueError(f"OCP: n0_m = {options.n0_m} lies off the usable road [{-wr[0]:.2f}, {wl[0]:.2f}] m")
+    if options.gg_margin_mps2 < 0 or options.lateral_margin_m < 0:
+        raise ValueError("OCP: margins must be >= 0")
+    # a grid step must resolve the tightest bend: at most a quarter of the smallest radius
+    h = s[1] - s[0]
+    k = np.abs(road.interp(np.linspace(s[0], s[-1], 20 * len(s)), "omega_z")).max()
+    if k > 0 and h > 0.25 / k:
+        raise ValueError(
+            f"OCP: grid spacing {h:.2f} m is too coarse for the smallest radius {1 / k:.1f} m (max {0.25 / k:.2f} m)"
+        )
+
+
+def solve_min_time(
+    road: Road,
+    rider: RiderBike,
+    options: OcpOptions = OcpOptions(),
+    envelope: Envelope | None = None,
+    warm_start: Solution | None = None,
+) -> Solution:
+    """The minimum-time line, speed and accelerations on ``road`` for ``rider``."""
+    env = (envelope or Envelope.for_rider(rider)).with_rider(rider)
+    s = node_grid(road, options)
+    check_problem(road, rider, s, options)
+    t_start = time.perf_counter()
+    n_nodes = len(s)
+    h = s[1] - s[0]
+    at = {k: road.interp(s, k) for k in ("omega_x", "omega_y", "omega_z", "pitch_rad", "bank_rad")}
+    wl = road.interp(s, "width_left_m") - options.lateral_margin_m
+    wr = road.interp(s, "width_right_m") - options.lateral_margin_m
+
+    # ------------------------------------------------------------------ declare
+    N, CHI, V, AX, AY = (ca.SX.sym(name, n_nodes) for name in ("n", "chi", "V", "AX", "AY"))
+    v, ax, ay = V * V_SCALE, AX * A_SCALE, AY * A_SCALE
+    oz = ca.DM(at["omega_z"])
+    dn, dchi, dv, dt = dyn.state_derivatives(N, CHI, v, ax, ay, oz, xp=ca)
+    gx, gy, gz = dyn.gravity_driving(ca.DM(at["pitch_rad"]), ca.DM(at["bank_rad"]), CHI, xp=ca)
+    az = dyn.normal_acceleration(v, CHI, N, ca.DM(at["omega_x"]), ca.DM(at["omega_y"]), oz, xp=ca)
+    gg = env.casadi_function(options.gg_margin_mps2).map(n_nodes)
+    g_shape, g_power = gg(ax.T, ay.T, v.T, gx.T, gy.T, gz.T, az.T)
+
+    # ------------------------------------------------------------------ transcribe
+    def trapezoid(f: ca.SX) -> ca.SX:
+        return 0.5 * h * (f[:-1] + f[1:])
+
+    defects = [
+        N[1:] - N[:-1] - trapezoid(dn),
+        CHI[1:] - CHI[:-1] - trapezoid(dchi),
+        (V[1:] - V[:-1]) - trapezoid(dv) / V_SCALE,
+    ]
+    total_time = ca.sum1(trapezoid(dt))
+    x = ca.vertcat(N, CHI, V, AX, AY)
+    g = ca.vertcat(*defects, g_shape.T, g_power.T)
+    n_def = 3 * (n_nodes - 1)
+    lbg = np.concatenate([np.zeros(n_def), np.full(2 * n_nodes, -np.inf)])
+    ubg = np.zeros(n_def + 2 * n_nodes)
+    inf = np.full(n_nodes, np.inf)
+    lbx = np.concatenate(
+        [-wr, np.full(n_nodes, -CHI_MAX_RAD), np.full(n_nodes, options.v_min_mps / V_SCALE), -inf, -inf]
+    )
+    ubx = np.concatenate(
+        [wl, np.full(n_nodes, CHI_MAX_RAD), np.full(n_nodes, options.v_max_mps / V_SCALE), inf, inf]
+    )
+    for offset, value, scale in (
+        (0, options.n0_m, 1.0),
+        (n_nodes, options.chi0_rad, 1.0),
+        (2 * n_nodes, options.v0_mps, V_SCALE),
+    ):
+        if value is not None:
+            lbx[offset] = ubx[offset] = value / scale
+
+    x0 = initial_guess(road, env, s, options, warm_start)
+    solver = ca.nlpsol(
+        "min_time",
+        "ipopt",
+        {"x": x, "f": total_time, "g": g},
+        {
+            "ipopt.print_level": 5 if options.verbose else 0,
+            "print_time": False,
+            "ipopt.sb": "yes",
+            "ipopt.max_iter": options.max_iter,
+            "ipopt.tol": options.tol,
+            "ipopt.mu_strategy": "adaptive",
+        },
+    )
+    build_s = time.perf_counter() - t_start
+
+    # ------------------------------------------------------------------ solve
+    t0 = time.perf_counter()
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    solve_s = time.perf_counter() - t0
+    stats = solver.stats()
+
+    # ------------------------------------------------------------------ sample
+    xs = np.array(sol["x"]).ravel().reshape(5, n_nodes)
+    n_opt, chi_opt, v_opt = xs[0], xs[1], xs[2] * V_SCALE
+    ax_opt, ay_opt = xs[3] * A_SCALE, xs[4] * A_SCALE
+    return Solution.from_states(
+        road=road,
+        rider=rider,
+        envelope=env,
+        s_m=s,
+        n_m=n_opt,
+        chi_rad=chi_opt,
+        v_mps=v_opt,
+        ax_mps2=ax_opt,
+        ay_mps2=ay_opt,
+        margin_mps2=options.gg_margin_mps2,
+        status=stats["return_status"],
+        converged=bool(stats["success"]),
+        iterations=int(stats["iter_count"]),
+        solve_wall_s=solve_s,
+        build_wall_s=build_s,
+        objective_s=float(sol["f"]),
+    )
+
+
+def initial_guess(
+    road: Road, env: Envelope, s: np.ndarray, options: OcpOptions, warm: Solution | None
+) -> np.ndarray:
+    """Scaled x0: a previous solution (interpolated onto this grid), else the QSS profile
+    on the centerline from v0."""
+    if warm is not None:
+        cols = [
+            np.interp(s, warm.s_m, getattr(warm, k))
+            for k in ("n_m", "chi_rad", "v_mps", "ax_mps2", "ay_mps2")
+        ]
+    else:
+        q = qss_profile(
+            road,
+            env,
+            s,
+            v0_mps=options.v0_mps,
+            margin_mps2=options.gg_margin_mps2,
+            v_max_mps=options.v_max_mps,
+        )
+        cols = [q.n_m, q.chi_rad, q.v_mps, q.ax_mps2, q.ay_mps2]
+    n, chi, v, ax, ay = cols
+    return np.concatenate([n, chi, v / V_SCALE, ax / A_SCALE, ay / A_SCALE])
+
+
+def mirrored(road: Road) -> Road:
+    """The road mirrored left to right (y → −y): curvature, bank and widths swap sides."""
+    return replace(
+        road,
+        y_m=-road.y_m,
+        heading_rad=-road.heading_rad,
+        bank_rad=-road.bank_rad,
+        dheading_radpm=-road.dheading_radpm,
+        dbank_radpm=-road.dbank_radpm,
+        width_left_m=road.width_right_m,
+        width_right_m=road.width_left_m,
+        notes=(*road.notes, "mirrored"),
+    )

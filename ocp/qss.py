@@ -1,0 +1,133 @@
+"""Quasi-steady-state speed profile along a fixed line: the forward-backward method.
+
+On a line n(s) the heading relative to the road is χ = atan(n' (1 − n Ω_z)), the path
+advances ds_path = ds (1 − n Ω_z) / cos χ per metre of road, and riding it at speed v
+needs the lateral acceleration a_y = v² κ with κ = cos χ (χ' + Ω_z) / (1 − n Ω_z) (from the
+state equations, DESIGN §3). At each node the envelope then bounds a_x between the
+lowest and highest point of the shape's vertical chord at that a_y (and the power limit),
+which gives (1) the highest speed the lateral demand allows, (2) a forward pass at the
+largest a_x and (3) a backward pass at the strongest braking. The result is the fastest
+quasi-steady speed on that line: a fast estimate, and the OCP's initial guess. A safety
+margin δ shrinks the chord by δ on each side (exact for the pure braking and lateral
+directions, approximate in between).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from descent_env.dynamics import gravity_driving
+from descent_env.envelope import Envelope
+from descent_env.road import Road
+
+
+@dataclass(frozen=True)
+class QssProfile:
+    """Speed and accelerations along the line, at the road grid nodes ``s_m``."""
+
+    s_m: np.ndarray
+    n_m: np.ndarray
+    chi_rad: np.ndarray
+    v_mps: np.ndarray
+    ax_mps2: np.ndarray
+    ay_mps2: np.ndarray
+    t_s: np.ndarray
+    v_lateral_limit_mps: np.ndarray
+
+    @property
+    def time_s(self) -> float:
+        return float(self.t_s[-1])
+
+
+def line_geometry(road: Road, s: np.ndarray, n: np.ndarray) -> dict[str, np.ndarray]:
+    """χ, the path's lateral curvature κ (a_y = v² κ), ds_path/ds and a_z/v² on a line."""
+    oz = road.interp(s, "omega_z")
+    scale = 1 - n * oz
+    if (scale <= 0.05).any():
+        i = int(np.argmax(scale <= 0.05))
+        raise ValueError(f"line: n = {n[i]:.2f} m at s = {s[i]:.1f} m lies beyond the centre of curvature")
+    chi = np.arctan(np.gradient(n, s) * scale)
+    dchi = np.gradient(chi, s)
+    kappa = np.cos(chi) * (dchi + oz) / scale
+    q = np.cos(chi) / scale  # ṡ / v
+    zeta = q * (road.interp(s, "omega_x") * np.sin(chi) - road.interp(s, "omega_y") * np.cos(chi))
+    return {"chi": chi, "kappa": kappa, "path_per_s": 1 / q, "az_per_v2": zeta}
+
+
+def qss_profile(
+    road: Road,
+    envelope: Envelope,
+    s_m: np.ndarray | None = None,
+    n_m: np.ndarray | None = None,
+    v0_mps: float | None = None,
+    margin_mps2: float = 0.0,
+    v_max_mps: float = 40.0,
+) -> QssProfile:
+    """The fastest quasi-steady speed on the line n(s) (default the centerline) over the
+    nodes ``s_m`` (default the road grid), from ``v0_mps`` (default: as fast as allowed)."""
+    s = road.s_m if s_m is None else np.asarray(s_m, dtype=float)
+    n = np.zeros_like(s) if n_m is None else np.asarray(n_m, dtype=float)
+    geo = line_geometry(road, s, n)
+    gx, gy, gz = gravity_driving(road.interp(s, "pitch_rad"), road.interp(s, "bank_rad"), geo["chi"])
+    rider = envelope.rider
+    m, k_drag, power = (
+        rider.mass_kg,
+        0.5 * rider.air_density_kgpm3 * rider.cda_m2 / rider.mass_kg,
+        rider.max_power_w,
+    )
+    ty_grid, lo_grid, hi_grid = envelope.chord()
+    ty_min, ty_max = float(ty_grid[0]), float(ty_grid[-1])
+
+    def bounds(v: np.ndarray, k: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray]:
+        """(a_x,min, a_x,max) at speed v on nodes k; NaN where the lateral demand is infeasible."""
+        nu = v**2 * geo["az_per_v2"][k] - gz[k]
+        shrink = margin_mps2 / np.maximum(nu, 1e-9)
+        ty = (v**2 * geo["kappa"][k] - gy[k]) / np.maximum(nu, 1e-9)
+        ok = (nu > 0) & (ty >= ty_min + shrink) & (ty <= ty_max - shrink)
+        lo = np.interp(ty, ty_grid, lo_grid) + shrink
+        hi = np.minimum(np.interp(ty, ty_grid, hi_grid) - shrink, power / (m * v * np.maximum(nu, 1e-9)))
+        ok &= lo <= hi
+        drag = k_drag * v**2
+        ax_lo, ax_hi = nu * lo + gx[k] - drag, nu * hi + gx[k] - drag
+        return np.where(ok, ax_lo, np.nan), np.where(ok, ax_hi, np.nan)
+
+    # (1) the lateral limit: bisection on v at every node at once
+    every = np.arange(len(s))
+    lo_v, hi_v = np.full(len(s), 0.1), np.full(len(s), v_max_mps)
+    top_ok = np.isfinite(bounds(hi_v, every)[0])
+    for _ in range(40):
+        mid = 0.5 * (lo_v + hi_v)
+        ok = np.isfinite(bounds(mid, every)[0])
+        lo_v, hi_v = np.where(ok, mid, lo_v), np.where(ok, hi_v, mid)
+    v_lat = np.where(top_ok, v_max_mps, lo_v)
+
+    # (2) forward at the largest a_x, (3) backward at the strongest braking
+    ds_path = np.diff(s) * 0.5 * (geo["path_per_s"][1:] + geo["path_per_s"][:-1])
+    v = v_lat.copy()
+    if v0_mps is not None:
+        v[0] = min(float(v0_mps), v[0])
+    for k in range(len(s) - 1):
+        a_hi = bounds(np.array([v[k]]), slice(k, k + 1))[1][0]
+        a_hi = a_hi if math.isfinite(a_hi) else 0.0
+        v[k + 1] = min(v[k + 1], math.sqrt(max(v[k] ** 2 + 2 * a_hi * ds_path[k], 0.01)))
+    for k in range(len(s) - 1, 0, -1):
+        a_lo = bounds(np.array([v[k]]), slice(k, k + 1))[0][0]
+        a_lo = a_lo if math.isfinite(a_lo) else 0.0
+        v[k - 1] = min(v[k - 1], math.sqrt(max(v[k] ** 2 - 2 * a_lo * ds_path[k - 1], 0.01)))
+    ax = np.empty_like(v)
+    ax[:-1] = (v[1:] ** 2 - v[:-1] ** 2) / (2 * ds_path)
+    ax[-1] = ax[-2]
+    dt = 2 * ds_path / (v[1:] + v[:-1])
+    return QssProfile(
+        s_m=s,
+        n_m=n,
+        chi_rad=geo["chi"],
+        v_mps=v,
+        ax_mps2=ax,
+        ay_mps2=v**2 * geo["kappa"],
+        t_s=np.concatenate([[0.0], np.cumsum(dt)]),
+        v_lateral_limit_mps=v_lat,
+    )

@@ -1,0 +1,191 @@
+"""The result of an OCP solve: arrays along s, solver statistics, the thesis's metrics;
+save/load (.npz + JSON summary) and CSV for coaches."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from descent_env.envelope import Envelope
+from descent_env.loads import Loads
+from descent_env.params import RiderBike
+from descent_env.road import Road
+
+_ARRAYS = ("s_m", "n_m", "chi_rad", "v_mps", "ax_mps2", "ay_mps2", "t_s", "x_m", "y_m", "z_m", "usage")
+ACCEL_THRESHOLD_MPS2 = 0.1  # thesis: braking / accelerating when |a_x| > 0.1 m/s²
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """Optimal (or, when ``converged`` is False, merely the last) states and controls."""
+
+    road_name: str
+    rider: RiderBike
+    s_m: np.ndarray
+    n_m: np.ndarray
+    chi_rad: np.ndarray
+    v_mps: np.ndarray
+    ax_mps2: np.ndarray
+    ay_mps2: np.ndarray
+    t_s: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    z_m: np.ndarray
+    usage: np.ndarray  # envelope usage (gauge, 1 = on the edge) per node
+    status: str
+    converged: bool
+    iterations: int
+    solve_wall_s: float
+    build_wall_s: float = 0.0
+    margin_mps2: float = 0.0
+    segments: tuple[tuple[str, float, float], ...] = ()
+    extra: dict = field(default_factory=dict)
+
+    @staticmethod
+    def from_states(
+        road: Road,
+        rider: RiderBike,
+        envelope: Envelope,
+        s_m: np.ndarray,
+        n_m: np.ndarray,
+        chi_rad: np.ndarray,
+        v_mps: np.ndarray,
+        ax_mps2: np.ndarray,
+        ay_mps2: np.ndarray,
+        margin_mps2: float,
+        status: str,
+        converged: bool,
+        iterations: int,
+        solve_wall_s: float,
+        build_wall_s: float = 0.0,
+        objective_s: float | None = None,
+    ) -> Solution:
+        from descent_env.dynamics import s_dot
+
+        oz = road.interp(s_m, "omega_z")
+        inv = 1.0 / s_dot(v_mps, chi_rad, n_m, oz)
+        t = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(s_m) * (inv[1:] + inv[:-1]))])
+        world = road.world(s_m, n_m)
+        loads = Loads.on_road(
+            v_mps,
+            road.interp(s_m, "pitch_rad"),
+            road.interp(s_m, "bank_rad"),
+            chi_rad,
+            n_m,
+            road.interp(s_m, "omega_x"),
+            road.interp(s_m, "omega_y"),
+            oz,
+        )
+        usage = envelope.usage(ax_mps2, ay_mps2, loads, margin_mps2)
+        segs = tuple((g.name, g.s_start_m, g.s_end_m) for g in road.segments)
+        extra = {} if objective_s is None else {"objective_s": objective_s}
+        return Solution(
+            road.name, rider, s_m, n_m, chi_rad, v_mps, ax_mps2, ay_mps2, t,
+            world[:, 0], world[:, 1], world[:, 2], usage, status, converged, iterations,
+            solve_wall_s, build_wall_s, margin_mps2, segs, extra,
+        )  # fmt: skip
+
+    # ------------------------------------------------------------------ metrics
+    @property
+    def time_s(self) -> float:
+        return float(self.t_s[-1])
+
+    @property
+    def nodes(self) -> int:
+        return int(self.s_m.size)
+
+    def _share(self, mask: np.ndarray) -> float:
+        ds = np.diff(self.s_m)
+        m = 0.5 * (mask[1:].astype(float) + mask[:-1])
+        return float(np.sum(m * ds) / np.sum(ds))
+
+    @property
+    def braking_share(self) -> float:
+        """Share of the distance braking, a_x < −0.1 m/s²."""
+        return self._share(self.ax_mps2 < -ACCEL_THRESHOLD_MPS2)
+
+    @property
+    def accelerating_share(self) -> float:
+        """Share of the distance accelerating, a_x > 0.1 m/s²."""
+        return self._share(self.ax_mps2 > ACCEL_THRESHOLD_MPS2)
+
+    def segment_times(self) -> dict[str, float]:
+        return {
+            name: float(np.interp(b, self.s_m, self.t_s) - np.interp(a, self.s_m, self.t_s))
+            for name, a, b in self.segments
+            if b > self.s_m[0] and a < self.s_m[-1]
+        }
+
+    def accuracy(self) -> dict[str, float]:
+        """Largest change between neighbouring nodes (thesis table 5.3) and the spacing."""
+        ds = np.diff(self.s_m)
+        return {
+            "max_dv_mps": float(np.abs(np.diff(self.v_mps)).max()),
+            "max_dn_m": float(np.abs(np.diff(self.n_m)).max()),
+            "max_dchi_rad": float(np.abs(np.diff(self.chi_rad)).max()),
+            "max_dax_mps2": float(np.abs(np.diff(self.ax_mps2)).max()),
+            "max_day_mps2": float(np.abs(np.diff(self.ay_mps2)).max()),
+            "min_spacing_m": float(ds.min()),
+            "max_spacing_m": float(ds.max()),
+        }
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "road": self.road_name,
+            "status": self.status,
+            "converged": self.converged,
+            "time_s": round(self.time_s, 4),
+            "iterations": self.iterations,
+            "solve_wall_s": round(self.solve_wall_s, 3),
+            "build_wall_s": round(self.build_wall_s, 3),
+            "nodes": self.nodes,
+            "mean_speed_mps": round(float((self.s_m[-1] - self.s_m[0]) / self.time_s), 4),
+            "max_speed_mps": round(float(self.v_mps.max()), 4),
+            "min_speed_mps": round(float(self.v_mps.min()), 4),
+            "braking_share": round(self.braking_share, 4),
+            "accelerating_share": round(self.accelerating_share, 4),
+            "max_usage": round(float(self.usage.max()), 6),
+            "gg_margin_mps2": self.margin_mps2,
+            "segment_times_s": {k: round(v, 3) for k, v in self.segment_times().items()},
+            "accuracy": self.accuracy(),
+            "rider": self.rider.as_dict(),
+        }
+
+    # ------------------------------------------------------------------ files
+    def save(self, path: str | Path) -> Path:
+        """``path`` (.npz, arrays and metadata) and a JSON summary beside it."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        meta = {
+            "road_name": self.road_name, "rider": asdict(self.rider), "status": self.status,
+            "converged": self.converged, "iterations": self.iterations, "solve_wall_s": self.solve_wall_s,
+            "build_wall_s": self.build_wall_s, "margin_mps2": self.margin_mps2,
+            "segments": self.segments, "extra": self.extra,
+        }  # fmt: skip
+        np.savez_compressed(path, meta=np.array(json.dumps(meta)), **{k: getattr(self, k) for k in _ARRAYS})
+        path.with_suffix(".json").write_text(json.dumps(self.summary(), indent=2))
+        return path
+
+    @staticmethod
+    def load(path: str | Path) -> Solution:
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"]))
+                arrays = {k: data[k] for k in _ARRAYS}
+        except (OSError, KeyError, ValueError) as e:
+            raise ValueError(f"{path}: not a descent Solution file ({e})") from None
+        meta["rider"] = RiderBike(**meta["rider"])
+        meta["segments"] = tuple(tuple(g) for g in meta["segments"])
+        return Solution(**meta, **arrays)
+
+    def to_csv(self, path: str | Path) -> Path:
+        """One row per node, SI units in the header, for spreadsheets."""
+        path = Path(path)
+        cols = ("s_m", "t_s", "n_m", "chi_rad", "v_mps", "ax_mps2", "ay_mps2", "usage", "x_m", "y_m", "z_m")
+        table = np.column_stack([getattr(self, c) for c in cols])
+        np.savetxt(path, table, delimiter=",", header=",".join(cols), comments="", fmt="%.6f")
+        return path
