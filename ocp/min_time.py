@@ -81,9 +81,10 @@ def check_problem(road: Road, rider: RiderBike, s: np.ndarray, options: OcpOptio
     wr = road.interp(s, "width_right_m") - options.lateral_margin_m
     if (wl + wr <= 0).any():
         i = int(np.argmax(wl + wr <= 0))
+        width = road.interp(s[i], "width_left_m") + road.interp(s[i], "width_right_m")
         raise ValueError(
-            f"OCP: the road ({road.interp(s[i], 'width_left_m') + road.interp(s[i], 'width_right_m'):.2f} m wide "
-            f"at s = {s[i]:.1f} m) is narrower than the lateral margins (2 x {options.lateral_margin_m} m)"
+            f"OCP: the road ({width:.2f} m wide at s = {s[i]:.1f} m) is narrower than the "
+            f"lateral margins (2 x {options.lateral_margin_m} m)"
         )
     if options.v0_mps is not None and not (options.v0_mps > 0):
         raise ValueError(f"OCP: v0_mps must be > 0, got {options.v0_mps}")
