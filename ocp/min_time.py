@@ -97,7 +97,8 @@ def check_problem(road: Road, rider: RiderBike, s: np.ndarray, options: OcpOptio
     k = np.abs(road.interp(np.linspace(s[0], s[-1], 20 * len(s)), "omega_z")).max()
     if k > 0 and h > 0.25 / k:
         raise ValueError(
-            f"OCP: grid spacing {h:.2f} m is too coarse for the smallest radius {1 / k:.1f} m (max {0.25 / k:.2f} m)"
+            f"OCP: grid spacing {h:.2f} m is too coarse for the smallest radius {1 / k:.1f} m "
+            f"(at most {0.25 / k:.2f} m)"
         )
 
 
