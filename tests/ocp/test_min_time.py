@@ -1,0 +1,153 @@
+"""The minimum-time OCP against known optima and independent checks."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from descent_env import dynamics as dyn
+from descent_env.envelope import Envelope
+from descent_env.loads import Loads
+from descent_env.params import GRAVITY_MPS2, RiderBike
+from descent_env.road_synthetic import arc, build_road, l218_like, straight
+from ocp.min_time import OcpOptions, mirrored, solve_min_time
+
+
+@pytest.fixture(scope="module")
+def l218_solution(envelopes):
+    road = l218_like()
+    sol = solve_min_time(road, RiderBike(), OcpOptions(nodes=1000), envelope=envelopes["optimal"])
+    return road, sol
+
+
+def test_straight_grade_without_power_is_the_coasting_ode(envelopes) -> None:
+    grade, length, v0 = 0.08, 600.0, 5.0
+    rider = RiderBike(max_power_w=0.0)
+    road = build_road(
+        [straight(length)], name="ramp", grade_profile=[(0, grade)], width_left_m=2, width_right_m=2
+    )
+    sol = solve_min_time(road, rider, OcpOptions(spacing_m=2.0, v0_mps=v0), envelope=envelopes["optimal"])
+    assert sol.converged, sol.status
+    # independent: v dv/ds = g sin ϑ − F_d/m, t = ∫ ds / v
+    k = 0.5 * rider.air_density_kgpm3 * rider.cda_m2 / rider.mass_kg
+    g_sin = GRAVITY_MPS2 * np.sin(np.arctan(grade))
+    ode = solve_ivp(
+        lambda s, y: [(g_sin - k * y[0] ** 2) / y[0], 1 / y[0]],
+        (0, length),
+        [v0, 0.0],
+        rtol=1e-11,
+        atol=1e-11,
+    )
+    assert sol.time_s == pytest.approx(ode.y[1, -1], rel=1e-3)
+    assert sol.v_mps[-1] == pytest.approx(ode.y[0, -1], rel=1e-3)
+    np.testing.assert_allclose(sol.n_m, 0.0, atol=1e-3)  # no reason to leave the straight line
+
+
+def test_circle_at_the_cornering_limit_on_the_inside_edge(envelopes) -> None:
+    radius, width = 40.0, 3.0
+    rider = RiderBike(max_power_w=5000.0)
+    road = build_road([arc(300.0, radius)], name="ring", width_left_m=width, width_right_m=width)
+    sol = solve_min_time(road, rider, OcpOptions(spacing_m=1.0, v0_mps=15.0), envelope=envelopes["optimal"])
+    assert sol.converged, sol.status
+    mid = (sol.s_m > 120) & (sol.s_m < 220)
+    np.testing.assert_allclose(sol.n_m[mid], width, atol=0.02)  # on the inside (left) edge
+    # independent: steady speed on radius R − w where (a_x = 0, a_y = v²/(R − w)) is on the edge
+    env = envelopes["optimal"].with_rider(rider)
+    r_in = radius - width
+
+    def edge(v: float) -> float:
+        ax_needed = 0.0  # steady: the tyres hold the speed against drag
+        return float(env.usage(ax_needed, v**2 / r_in, Loads(v_mps=v))) - 1.0
+
+    v_limit = brentq(edge, 5.0, 30.0)
+    np.testing.assert_allclose(sol.v_mps[mid], v_limit, rtol=5e-3)
+    assert sol.usage[mid].min() > 0.995
+
+
+def test_mirrored_segment_gives_the_same_time_and_a_mirrored_line(envelopes) -> None:
+    road = l218_like()
+    opts = OcpOptions(s_start_m=1380.0, s_end_m=1600.0, spacing_m=1.0, v0_mps=18.0)
+    a = solve_min_time(road, RiderBike(), opts, envelope=envelopes["optimal"])
+    b = solve_min_time(mirrored(road), RiderBike(), opts, envelope=envelopes["optimal"])
+    assert a.converged and b.converged
+    assert b.time_s == pytest.approx(a.time_s, rel=1e-5)
+    np.testing.assert_allclose(b.n_m, -a.n_m, atol=2e-3)
+
+
+def test_wider_road_and_more_grip_are_never_slower(envelopes) -> None:
+    road = l218_like()
+    opts = OcpOptions(s_start_m=1380.0, s_end_m=1600.0, spacing_m=1.0, v0_mps=18.0)
+    env = envelopes["optimal"]
+    base = solve_min_time(road, RiderBike(), opts, envelope=env)
+    wider = replace(road, width_left_m=road.width_left_m + 0.5, width_right_m=road.width_right_m + 0.5)
+    assert solve_min_time(wider, RiderBike(), opts, envelope=env).time_s < base.time_s
+    assert solve_min_time(road, RiderBike(mu=0.85), opts, envelope=env).time_s < base.time_s
+    # and margins cost time
+    safe = solve_min_time(
+        road, RiderBike(), replace(opts, gg_margin_mps2=1.2, lateral_margin_m=0.5), envelope=env
+    )
+    assert safe.time_s > base.time_s
+
+
+def test_l218_solution_passes_independent_checks(l218_solution) -> None:
+    road, sol = l218_solution
+    assert sol.converged, sol.status
+    # the envelope at every node, through the numpy query
+    assert sol.usage.max() <= 1 + 1e-6
+    # the width
+    assert (sol.n_m <= road.interp(sol.s_m, "width_left_m") + 1e-6).all()
+    assert (sol.n_m >= -road.interp(sol.s_m, "width_right_m") - 1e-6).all()
+
+    # the dynamics: integrate the controls (linear in s) with an adaptive ODE solver
+    def rhs(s, y):
+        n, chi, v, _ = y
+        ax, ay = np.interp(s, sol.s_m, sol.ax_mps2), np.interp(s, sol.s_m, sol.ay_mps2)
+        return list(dyn.state_derivatives(n, chi, v, ax, ay, road.interp(s, "omega_z")))
+
+    y0 = [sol.n_m[0], sol.chi_rad[0], sol.v_mps[0], 0.0]
+    ode = solve_ivp(rhs, (sol.s_m[0], sol.s_m[-1]), y0, rtol=1e-9, atol=1e-9, max_step=1.0)
+    assert ode.y[3, -1] == pytest.approx(sol.time_s, rel=5e-3)
+    # plausible against the thesis's 106-107 s on the real L218 (see docs/OCP.md)
+    assert 90 < sol.time_s < 125
+
+
+def test_non_convergence_is_reported(envelopes) -> None:
+    road = l218_like()
+    sol = solve_min_time(road, RiderBike(), OcpOptions(nodes=400, max_iter=3), envelope=envelopes["optimal"])
+    assert not sol.converged
+    assert "Maximum_Iterations" in sol.status
+    assert sol.summary()["converged"] is False
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        (OcpOptions(lateral_margin_m=3.5), "narrower than the lateral margins"),
+        (OcpOptions(v0_mps=0.0), "v0_mps must be > 0"),
+        (OcpOptions(spacing_m=8.0), "too coarse for the smallest radius"),
+        (OcpOptions(s_start_m=100.0, s_end_m=5000.0), "s range"),
+        (OcpOptions(n0_m=5.0), "n0_m"),
+    ],
+)
+def test_bad_input_before_ipopt(envelopes, options: OcpOptions, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        solve_min_time(l218_like(), RiderBike(), options, envelope=envelopes["optimal"])
+
+
+def test_save_load_and_csv(l218_solution, tmp_path) -> None:
+    from ocp.solution import Solution
+
+    _, sol = l218_solution
+    path = sol.save(tmp_path / "sol.npz")
+    back = Solution.load(path)
+    np.testing.assert_array_equal(back.v_mps, sol.v_mps)
+    assert back.summary() == sol.summary()
+    assert (tmp_path / "sol.json").is_file()
+    csv = sol.to_csv(tmp_path / "sol.csv")
+    table = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert table.shape == (sol.nodes, 11)
+    assert table[-1, 1] == pytest.approx(sol.time_s, abs=1e-5)
