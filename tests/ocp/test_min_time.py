@@ -10,7 +10,6 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from descent_env import dynamics as dyn
-from descent_env.envelope import Envelope
 from descent_env.loads import Loads
 from descent_env.params import GRAVITY_MPS2, RiderBike
 from descent_env.road_synthetic import arc, build_road, l218_like, straight
