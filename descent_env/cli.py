@@ -1,5 +1,7 @@
 """The ``descent`` command line. Each command family lives in its own module with a
-``register(subparsers)`` function; this file only assembles them."""
+``register(subparsers)`` function; this file only assembles them, by name at run time,
+so the packages above ``descent_env`` (``ocp``, ``baselines``) plug in without
+``descent_env`` importing them."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ import sys
 from descent_env.errors import RoadDataError
 
 #: Modules that add subcommands, in help order (later packages add theirs here).
-COMMAND_MODULES = ("descent_env.road_cli", "descent_env.gg_cli")
+COMMAND_MODULES = ("descent_env.road_cli", "descent_env.gg_cli", "ocp.cli")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -24,7 +24,7 @@ from descent_env import dynamics as dyn
 from descent_env.envelope import Envelope
 from descent_env.params import GRAVITY_MPS2, RiderBike
 from descent_env.road import Road
-from ocp.qss import qss_profile
+from ocp.qss import QssProfile, qss_profile
 from ocp.solution import Solution
 
 V_SCALE = 10.0
@@ -38,6 +38,15 @@ class OcpOptions:
 
     ``v0_mps`` None leaves the start speed free (rarely wanted: the optimum then starts
     as fast as the first bend allows); ``n0_m``/``chi0_rad`` None leave them free.
+    ``fixed_line`` (s, n) fixes the line (e.g. a rider's, mapped onto the road): only the
+    speed is optimised, χ and a_y follow from the line through the state equations.
+
+    ``control_rate_weight``: the trapezoidal rule only sees the mean of neighbouring
+    controls, so controls that alternate from node to node cost nothing; a small penalty
+    on their change (ε Σ Δa², in seconds) removes that null space (and cuts IPOPT's
+    iterations on l218-like from 152 to 39). At the default it lengthens the optimal time
+    by 2 ms (0.002 %) there; the reported time is the ride's, from the states, not the
+    objective.
     """
 
     nodes: int | None = None
@@ -54,6 +63,8 @@ class OcpOptions:
     max_iter: int = 1000
     tol: float = 1e-8
     verbose: bool = False
+    fixed_line: tuple[np.ndarray, np.ndarray] | None = None  # (s_m, n_m): optimise speed only
+    control_rate_weight: float = 1e-4  # s per (m/s²)² of change between nodes (see docstring)
 
 
 def node_grid(road: Road, options: OcpOptions) -> np.ndarray:
@@ -119,6 +130,9 @@ def solve_min_time(
     at = {k: road.interp(s, k) for k in ("omega_x", "omega_y", "omega_z", "pitch_rad", "bank_rad")}
     wl = road.interp(s, "width_left_m") - options.lateral_margin_m
     wr = road.interp(s, "width_right_m") - options.lateral_margin_m
+    line = fixed_line_on(s, options.fixed_line, wl, wr)
+    if line is not None:
+        options = replace(options, n0_m=float(line[0]), chi0_rad=None)
 
     # ------------------------------------------------------------------ declare
     N, CHI, V, AX, AY = (ca.SX.sym(name, n_nodes) for name in ("n", "chi", "V", "AX", "AY"))
@@ -140,6 +154,7 @@ def solve_min_time(
         (V[1:] - V[:-1]) - trapezoid(dv) / V_SCALE,
     ]
     total_time = ca.sum1(trapezoid(dt))
+    rate = ca.sumsqr(ax[1:] - ax[:-1]) + ca.sumsqr(ay[1:] - ay[:-1])
     x = ca.vertcat(N, CHI, V, AX, AY)
     g = ca.vertcat(*defects, g_shape.T, g_power.T)
     n_def = 3 * (n_nodes - 1)
@@ -159,12 +174,15 @@ def solve_min_time(
     ):
         if value is not None:
             lbx[offset] = ubx[offset] = value / scale
+    if line is not None:
+        lbx[:n_nodes] = ubx[:n_nodes] = line
 
-    x0 = initial_guess(road, env, s, options, warm_start)
+    qss = qss_profile(road, env, s, line, options.v0_mps, options.gg_margin_mps2, options.v_max_mps)
+    x0 = initial_guess(s, qss, warm_start)
     solver = ca.nlpsol(
         "min_time",
         "ipopt",
-        {"x": x, "f": total_time, "g": g},
+        {"x": x, "f": total_time + options.control_rate_weight * rate, "g": g},
         {
             "ipopt.print_level": 5 if options.verbose else 0,
             "print_time": False,
@@ -203,30 +221,47 @@ def solve_min_time(
         solve_wall_s=solve_s,
         build_wall_s=build_s,
         objective_s=float(sol["f"]),
+        qss_time_s=qss.time_s,
     )
 
 
-def initial_guess(
-    road: Road, env: Envelope, s: np.ndarray, options: OcpOptions, warm: Solution | None
-) -> np.ndarray:
-    """Scaled x0: a previous solution (interpolated onto this grid), else the QSS profile
-    on the centerline from v0."""
-    if warm is not None:
-        cols = [
-            np.interp(s, warm.s_m, getattr(warm, k))
-            for k in ("n_m", "chi_rad", "v_mps", "ax_mps2", "ay_mps2")
-        ]
-    else:
-        q = qss_profile(
-            road,
-            env,
-            s,
-            v0_mps=options.v0_mps,
-            margin_mps2=options.gg_margin_mps2,
-            v_max_mps=options.v_max_mps,
+def fixed_line_on(
+    s: np.ndarray, fixed: tuple[np.ndarray, np.ndarray] | None, wl: np.ndarray, wr: np.ndarray
+) -> np.ndarray | None:
+    """The fixed line on the grid; an error when it leaves the usable road."""
+    if fixed is None:
+        return None
+    ls, ln = (np.asarray(a, dtype=float) for a in fixed)
+    if (
+        ls.ndim != 1
+        or ls.shape != ln.shape
+        or len(ls) < 2
+        or not np.isfinite(ln).all()
+        or (np.diff(ls) <= 0).any()
+    ):
+        raise ValueError("OCP: fixed_line needs finite (s_m, n_m) arrays with increasing s")
+    if ls[0] > s[0] + 1e-6 or ls[-1] < s[-1] - 1e-6:
+        raise ValueError(
+            f"OCP: fixed_line covers s = {ls[0]:.1f}..{ls[-1]:.1f} m, not the OCP's {s[0]:.1f}..{s[-1]:.1f} m"
         )
-        cols = [q.n_m, q.chi_rad, q.v_mps, q.ax_mps2, q.ay_mps2]
-    n, chi, v, ax, ay = cols
+    n = np.interp(s, ls, ln)
+    off = (n > wl + 1e-9) | (n < -wr - 1e-9)
+    if off.any():
+        i = int(np.argmax(off))
+        raise ValueError(
+            f"OCP: fixed_line leaves the usable road at s = {s[i]:.1f} m (n = {n[i]:.2f} m): infeasible"
+        )
+    return n
+
+
+def initial_guess(s: np.ndarray, qss: QssProfile, warm: Solution | None) -> np.ndarray:
+    """Scaled x0: a previous solution (interpolated onto this grid), else the QSS profile
+    on the centerline (or the fixed line)."""
+    keys = ("n_m", "chi_rad", "v_mps", "ax_mps2", "ay_mps2")
+    if warm is not None:
+        n, chi, v, ax, ay = (np.interp(s, warm.s_m, getattr(warm, k)) for k in keys)
+    else:
+        n, chi, v, ax, ay = (getattr(qss, k) for k in keys)
     return np.concatenate([n, chi, v / V_SCALE, ax / A_SCALE, ay / A_SCALE])
 
 

@@ -62,6 +62,7 @@ class Solution:
         solve_wall_s: float,
         build_wall_s: float = 0.0,
         objective_s: float | None = None,
+        qss_time_s: float | None = None,
     ) -> Solution:
         from descent_env.dynamics import s_dot
 
@@ -81,7 +82,7 @@ class Solution:
         )
         usage = envelope.usage(ax_mps2, ay_mps2, loads, margin_mps2)
         segs = tuple((g.name, g.s_start_m, g.s_end_m) for g in road.segments)
-        extra = {} if objective_s is None else {"objective_s": objective_s}
+        extra = {k: v for k, v in (("objective_s", objective_s), ("qss_time_s", qss_time_s)) if v is not None}
         return Solution(
             road.name, rider, s_m, n_m, chi_rad, v_mps, ax_mps2, ay_mps2, t,
             world[:, 0], world[:, 1], world[:, 2], usage, status, converged, iterations,
@@ -148,6 +149,7 @@ class Solution:
             "braking_share": round(self.braking_share, 4),
             "accelerating_share": round(self.accelerating_share, 4),
             "max_usage": round(float(self.usage.max()), 6),
+            "qss_time_s": round(self.extra["qss_time_s"], 4) if "qss_time_s" in self.extra else None,
             "gg_margin_mps2": self.margin_mps2,
             "segment_times_s": {k: round(v, 3) for k, v in self.segment_times().items()},
             "accuracy": self.accuracy(),
