@@ -11,7 +11,7 @@ from descent_env.envelope import Envelope
 from descent_env.loads import Loads
 from descent_env.render import _pyplot, draw_gg, road_edges
 from descent_env.road import Road
-from ocp.solution import Solution
+from ocp.solution import Solution, node_loads
 
 
 def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envelope | None = None,
@@ -71,11 +71,8 @@ def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envel
         sc = ax.scatter(sol.ay_mps2, sol.ax_mps2, c=sol.s_m, s=4, cmap="plasma")
         fig.colorbar(sc, ax=ax, label="s [m]")
         for i in np.unique(np.linspace(0, sol.nodes - 1, 5).astype(int)):
-            loads = Loads.on_road(
-                float(sol.v_mps[i]), float(road.interp(sol.s_m[i], "pitch_rad")), float(road.interp(sol.s_m[i], "bank_rad")),
-                float(sol.chi_rad[i]), float(sol.n_m[i]), float(road.interp(sol.s_m[i], "omega_x")),
-                float(road.interp(sol.s_m[i], "omega_y")), float(road.interp(sol.s_m[i], "omega_z")),
-            )  # fmt: skip
+            loads = node_loads(road, sol.s_m[i], sol.n_m[i], sol.chi_rad[i], sol.v_mps[i])
+            loads = Loads(*(float(getattr(loads, k)) for k in ("v_mps", "g_x", "g_y", "g_z", "a_z")))
             _, bx, by = envelope.boundary(loads, 360, sol.margin_mps2)
             draw_gg(ax, bx, by, f"s = {sol.s_m[i]:.0f} m", lw=0.8, alpha=0.7)
         ax.legend(fontsize=7)

@@ -18,6 +18,14 @@ _ARRAYS = ("s_m", "n_m", "chi_rad", "v_mps", "ax_mps2", "ay_mps2", "t_s", "x_m",
 ACCEL_THRESHOLD_MPS2 = 0.1  # thesis: braking / accelerating when |a_x| > 0.1 m/s²
 
 
+def node_loads(road: Road, s_m, n_m, chi_rad, v_mps) -> Loads:
+    """The road's loads on the rider at states (s, n, χ, v) (arrays or scalars)."""
+    at = {k: road.interp(s_m, k) for k in ("pitch_rad", "bank_rad", "omega_x", "omega_y", "omega_z")}
+    return Loads.on_road(
+        v_mps, at["pitch_rad"], at["bank_rad"], chi_rad, n_m, at["omega_x"], at["omega_y"], at["omega_z"]
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class Solution:
     """Optimal (or, when ``converged`` is False, merely the last) states and controls."""
@@ -70,16 +78,7 @@ class Solution:
         inv = 1.0 / s_dot(v_mps, chi_rad, n_m, oz)
         t = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(s_m) * (inv[1:] + inv[:-1]))])
         world = road.world(s_m, n_m)
-        loads = Loads.on_road(
-            v_mps,
-            road.interp(s_m, "pitch_rad"),
-            road.interp(s_m, "bank_rad"),
-            chi_rad,
-            n_m,
-            road.interp(s_m, "omega_x"),
-            road.interp(s_m, "omega_y"),
-            oz,
-        )
+        loads = node_loads(road, s_m, n_m, chi_rad, v_mps)
         usage = envelope.usage(ax_mps2, ay_mps2, loads, margin_mps2)
         segs = tuple((g.name, g.s_start_m, g.s_end_m) for g in road.segments)
         extra = {k: v for k, v in (("objective_s", objective_s), ("qss_time_s", qss_time_s)) if v is not None}
