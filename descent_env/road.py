@@ -244,6 +244,20 @@ class Road:
             notes=(*self.notes, "reversed"),
         )
 
+    def mirrored(self) -> Road:
+        """The road mirrored left to right (y → −y): curvature, bank and widths swap sides."""
+        return replace(
+            self,
+            y_m=-self.y_m,
+            heading_rad=-self.heading_rad,
+            bank_rad=-self.bank_rad,
+            dheading_radpm=-self.dheading_radpm,
+            dbank_radpm=-self.dbank_radpm,
+            width_left_m=self.width_right_m,
+            width_right_m=self.width_left_m,
+            notes=(*self.notes, "mirrored"),
+        )
+
     def summary(self) -> dict[str, object]:
         """The figures of ``descent road info`` (plain JSON-serialisable values)."""
         return {

@@ -86,7 +86,7 @@ def node_grid(road: Road, options: OcpOptions) -> np.ndarray:
     return np.linspace(a, b, n)
 
 
-def check_problem(road: Road, rider: RiderBike, s: np.ndarray, options: OcpOptions) -> None:
+def check_problem(road: Road, s: np.ndarray, options: OcpOptions) -> None:
     """Clear errors before IPOPT starts: margins, start state, grid against curvature."""
     wl = road.interp(s, "width_left_m") - options.lateral_margin_m
     wr = road.interp(s, "width_right_m") - options.lateral_margin_m
@@ -103,13 +103,13 @@ def check_problem(road: Road, rider: RiderBike, s: np.ndarray, options: OcpOptio
         raise ValueError(f"OCP: n0_m = {options.n0_m} lies off the usable road [{-wr[0]:.2f}, {wl[0]:.2f}] m")
     if options.gg_margin_mps2 < 0 or options.lateral_margin_m < 0:
         raise ValueError("OCP: margins must be >= 0")
-    # a grid step must resolve the tightest bend: at most a quarter of the smallest radius
+    # a grid step must resolve the tightest bend: at most half its radius (< 30° a step)
     h = s[1] - s[0]
     k = np.abs(road.interp(np.linspace(s[0], s[-1], 20 * len(s)), "omega_z")).max()
-    if k > 0 and h > 0.25 / k:
+    if k > 0 and h > 0.5 / k:
         raise ValueError(
             f"OCP: grid spacing {h:.2f} m is too coarse for the smallest radius {1 / k:.1f} m "
-            f"(at most {0.25 / k:.2f} m)"
+            f"(at most {0.5 / k:.2f} m)"
         )
 
 
@@ -123,7 +123,7 @@ def solve_min_time(
     """The minimum-time line, speed and accelerations on ``road`` for ``rider``."""
     env = (envelope or Envelope.for_rider(rider)).with_rider(rider)
     s = node_grid(road, options)
-    check_problem(road, rider, s, options)
+    check_problem(road, s, options)
     t_start = time.perf_counter()
     n_nodes = len(s)
     h = s[1] - s[0]
@@ -263,18 +263,3 @@ def initial_guess(s: np.ndarray, qss: QssProfile, warm: Solution | None) -> np.n
     else:
         n, chi, v, ax, ay = (getattr(qss, k) for k in keys)
     return np.concatenate([n, chi, v / V_SCALE, ax / A_SCALE, ay / A_SCALE])
-
-
-def mirrored(road: Road) -> Road:
-    """The road mirrored left to right (y → −y): curvature, bank and widths swap sides."""
-    return replace(
-        road,
-        y_m=-road.y_m,
-        heading_rad=-road.heading_rad,
-        bank_rad=-road.bank_rad,
-        dheading_radpm=-road.dheading_radpm,
-        dbank_radpm=-road.dbank_radpm,
-        width_left_m=road.width_right_m,
-        width_right_m=road.width_left_m,
-        notes=(*road.notes, "mirrored"),
-    )

@@ -77,3 +77,12 @@ def test_validation_names_the_field() -> None:
     bad = fields | {"s_m": road.s_m**1.1}
     with pytest.raises(RoadDataError, match="uniform"):
         type(road)(**bad)
+
+
+def test_mirrored_flips_curvature_and_bank_not_pitch() -> None:
+    road = l218_like()
+    m = road.mirrored()
+    np.testing.assert_allclose(m.omega_z, -road.omega_z, atol=1e-15)
+    np.testing.assert_allclose(m.bank_rad, -road.bank_rad)
+    np.testing.assert_allclose(m.omega_y, road.omega_y, atol=1e-15)
+    np.testing.assert_allclose(m.world(m.s_m, 1.0)[:, 1], -road.world(road.s_m, -1.0)[:, 1], atol=1e-9)

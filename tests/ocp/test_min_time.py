@@ -13,7 +13,7 @@ from descent_env import dynamics as dyn
 from descent_env.loads import Loads
 from descent_env.params import GRAVITY_MPS2, RiderBike
 from descent_env.road_synthetic import arc, build_road, l218_like, straight
-from ocp.min_time import OcpOptions, mirrored, solve_min_time
+from ocp.min_time import OcpOptions, solve_min_time
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +71,7 @@ def test_mirrored_segment_gives_the_same_time_and_a_mirrored_line(envelopes) -> 
     road = l218_like()
     opts = OcpOptions(s_start_m=1380.0, s_end_m=1600.0, spacing_m=1.0, v0_mps=18.0)
     a = solve_min_time(road, RiderBike(), opts, envelope=envelopes["optimal"])
-    b = solve_min_time(mirrored(road), RiderBike(), opts, envelope=envelopes["optimal"])
+    b = solve_min_time(road.mirrored(), RiderBike(), opts, envelope=envelopes["optimal"])
     assert a.converged and b.converged
     assert b.time_s == pytest.approx(a.time_s, rel=1e-5)
     np.testing.assert_allclose(b.n_m, -a.n_m, atol=2e-3)
@@ -127,7 +127,7 @@ def test_non_convergence_is_reported(envelopes) -> None:
     [
         (OcpOptions(lateral_margin_m=3.5), "narrower than the lateral margins"),
         (OcpOptions(v0_mps=0.0), "v0_mps must be > 0"),
-        (OcpOptions(spacing_m=8.0), "too coarse for the smallest radius"),
+        (OcpOptions(spacing_m=15.0), "too coarse for the smallest radius"),
         (OcpOptions(s_start_m=100.0, s_end_m=5000.0), "s range"),
         (OcpOptions(n0_m=5.0), "n0_m"),
     ],
