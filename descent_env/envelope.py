@@ -411,8 +411,8 @@ class Envelope:
         return _casadi_function(self, float(margin_mps2), None if mu is None else float(mu))
 
     def chord(self, mu: float | None = None, n: int = 2001) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The shape's vertical chords: τ_y grid and the lowest and highest τ_x on the
-        shape's edge at each τ_y (no power limit); for quasi-steady speed profiles."""
+        """The shape's vertical chords: a uniform τ_y grid and the lowest and highest τ_x
+        on the shape's edge at each τ_y (no power limit); for quasi-steady speed profiles."""
         return _chord(self, None if mu is None else float(mu), n)
 
     def slice_coefficients(self, mu: float | None = None) -> np.ndarray:
@@ -472,7 +472,8 @@ def _chord(env: Envelope, mu: float | None, n: int) -> tuple[np.ndarray, np.ndar
     beta = np.linspace(-np.pi, np.pi, 4 * len(env.beta_rad) + 1)
     rho = env.rho(beta, mu)
     px, py = env.center_tau[0] + rho * np.sin(beta), env.center_tau[1] + rho * np.cos(beta)
-    ty = np.linspace(py.min(), py.max(), n)
+    inset = 1e-9 * (py.max() - py.min())  # every line of the uniform grid crosses the edge
+    ty = np.linspace(py.min() + inset, py.max() - inset, n)
     lo, hi = np.full(n, np.inf), np.full(n, -np.inf)
     x0, x1, y0, y1 = px[:-1], px[1:], py[:-1], py[1:]
     for j, y in enumerate(ty):  # each edge crossing the line τ_y = y
@@ -480,5 +481,4 @@ def _chord(env: Envelope, mu: float | None, n: int) -> tuple[np.ndarray, np.ndar
         xs = x0[cross] + (y - y0[cross]) * (x1[cross] - x0[cross]) / (y1[cross] - y0[cross])
         if xs.size:
             lo[j], hi[j] = xs.min(), xs.max()
-    ok = np.isfinite(lo)
-    return ty[ok], lo[ok], hi[ok]
+    return ty, lo, hi

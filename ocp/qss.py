@@ -104,19 +104,40 @@ def qss_profile(
         lo_v, hi_v = np.where(ok, mid, lo_v), np.where(ok, hi_v, mid)
     v_lat = np.where(top_ok, v_max_mps, lo_v)
 
-    # (2) forward at the largest a_x, (3) backward at the strongest braking
+    # (2) forward at the largest a_x, (3) backward at the strongest braking: sequential,
+    # so in plain Python floats (a numpy call per node would cost 20x more)
+    zeta, kappa = geo["az_per_v2"].tolist(), geo["kappa"].tolist()
+    gxl, gyl, gzl = (np.broadcast_to(g, s.shape).tolist() for g in (gx, gy, gz))
+    lo_l, hi_l = lo_grid.tolist(), hi_grid.tolist()
+    dty = (ty_max - ty_min) / (len(ty_grid) - 1)
+
+    def ax_limit(v: float, k: int, upper: bool) -> float:
+        nu = v * v * zeta[k] - gzl[k]
+        if nu <= 0:
+            return 0.0
+        shrink = margin_mps2 / nu
+        ty = (v * v * kappa[k] - gyl[k]) / nu
+        u = (ty - ty_min) / dty
+        if not (0.0 <= u < len(lo_l) - 1) or ty < ty_min + shrink or ty > ty_max - shrink:
+            return 0.0  # the lateral demand is already infeasible: hold the speed
+        i = int(u)
+        w = u - i
+        lo = lo_l[i] + w * (lo_l[i + 1] - lo_l[i]) + shrink
+        hi = min(hi_l[i] + w * (hi_l[i + 1] - hi_l[i]) - shrink, power / (m * v * nu))
+        if lo > hi:
+            return 0.0
+        return nu * (hi if upper else lo) + gxl[k] - k_drag * v * v
+
     ds_path = np.diff(s) * 0.5 * (geo["path_per_s"][1:] + geo["path_per_s"][:-1])
-    v = v_lat.copy()
+    dsp = ds_path.tolist()
+    v = v_lat.tolist()
     if v0_mps is not None:
         v[0] = min(float(v0_mps), v[0])
     for k in range(len(s) - 1):
-        a_hi = bounds(np.array([v[k]]), slice(k, k + 1))[1][0]
-        a_hi = a_hi if math.isfinite(a_hi) else 0.0
-        v[k + 1] = min(v[k + 1], math.sqrt(max(v[k] ** 2 + 2 * a_hi * ds_path[k], 0.01)))
+        v[k + 1] = min(v[k + 1], math.sqrt(max(v[k] ** 2 + 2 * ax_limit(v[k], k, True) * dsp[k], 0.01)))
     for k in range(len(s) - 1, 0, -1):
-        a_lo = bounds(np.array([v[k]]), slice(k, k + 1))[0][0]
-        a_lo = a_lo if math.isfinite(a_lo) else 0.0
-        v[k - 1] = min(v[k - 1], math.sqrt(max(v[k] ** 2 - 2 * a_lo * ds_path[k - 1], 0.01)))
+        v[k - 1] = min(v[k - 1], math.sqrt(max(v[k] ** 2 - 2 * ax_limit(v[k], k, False) * dsp[k - 1], 0.01)))
+    v = np.asarray(v)
     ax = np.empty_like(v)
     ax[:-1] = (v[1:] ** 2 - v[:-1] ** 2) / (2 * ds_path)
     ax[-1] = ax[-2]
