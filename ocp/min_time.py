@@ -245,13 +245,13 @@ def fixed_line_on(
             f"OCP: fixed_line covers s = {ls[0]:.1f}..{ls[-1]:.1f} m, not the OCP's {s[0]:.1f}..{s[-1]:.1f} m"
         )
     n = np.interp(s, ls, ln)
-    off = (n > wl + 1e-9) | (n < -wr - 1e-9)
+    off = (n > wl + 1e-6) | (n < -wr - 1e-6)  # 1 µm: a solver's line on the edge is on the road
     if off.any():
         i = int(np.argmax(off))
         raise ValueError(
             f"OCP: fixed_line leaves the usable road at s = {s[i]:.1f} m (n = {n[i]:.2f} m): infeasible"
         )
-    return n
+    return np.clip(n, -wr, wl)
 
 
 def initial_guess(s: np.ndarray, qss: QssProfile, warm: Solution | None) -> np.ndarray:

@@ -150,3 +150,35 @@ def test_save_load_and_csv(l218_solution, tmp_path) -> None:
     table = np.loadtxt(csv, delimiter=",", skiprows=1)
     assert table.shape == (sol.nodes, 11)
     assert table[-1, 1] == pytest.approx(sol.time_s, abs=1e-5)
+
+
+def test_fixed_line_mode(envelopes) -> None:
+    road = l218_like()
+    env = envelopes["optimal"]
+    opts = OcpOptions(s_start_m=1380.0, s_end_m=1600.0, spacing_m=1.0, v0_mps=18.0)
+    free = solve_min_time(road, RiderBike(), opts, envelope=env)
+    # the optimal line, fixed: the same optimum (the speed was already optimal on it)
+    same = solve_min_time(road, RiderBike(), replace(opts, fixed_line=(free.s_m, free.n_m)), envelope=env)
+    assert same.converged
+    np.testing.assert_allclose(same.n_m, free.n_m, atol=1e-9)
+    assert same.time_s == pytest.approx(free.time_s, rel=1e-4)
+    # the centerline, fixed: slower than the free line; its QSS estimate no faster than its optimum
+    centre = solve_min_time(
+        road, RiderBike(), replace(opts, fixed_line=(free.s_m, 0 * free.s_m)), envelope=env
+    )
+    assert centre.converged
+    np.testing.assert_allclose(centre.n_m, 0.0, atol=1e-12)
+    assert centre.time_s > free.time_s * 1.01
+    assert centre.extra["qss_time_s"] >= centre.time_s * (1 - 1e-3)
+
+
+def test_infeasible_fixed_line_is_refused(envelopes) -> None:
+    road = l218_like()
+    s = np.linspace(0, road.length_m, 50)
+    with pytest.raises(ValueError, match="leaves the usable road at s"):
+        solve_min_time(
+            road,
+            RiderBike(),
+            OcpOptions(nodes=500, fixed_line=(s, np.full(50, 4.0))),
+            envelope=envelopes["optimal"],
+        )
