@@ -28,6 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--s-start-m", type=float)
     p.add_argument("--s-end-m", type=float)
     p.add_argument("--fixed-line", metavar="FILE", help="CSV with s_m,n_m: optimise the speed on that line")
+    p.add_argument("--refine", type=int, default=0, metavar="ROUNDS", help="mesh refinement rounds")
+    p.add_argument("--multi-start", action="store_true", help="also solve from other guesses and compare")
     p.add_argument("--out", metavar="SOL.npz", help="save the solution (and SOL.json, SOL.csv)")
     p.add_argument("--plot", metavar="DIR", help="write the line, profiles and g-g usage figures")
     p.add_argument("--json", action="store_true")
@@ -36,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _solve(args: argparse.Namespace) -> int:
     from descent_env.envelope import Envelope
-    from ocp.min_time import OcpOptions, solve_min_time
+    from ocp.min_time import OcpOptions, multi_start, solve_refined
 
     road = load_road(args.road)
     rider = preset(args.preset)
@@ -60,9 +62,17 @@ def _solve(args: argparse.Namespace) -> int:
     say(f"[1/3] g-g envelope for {args.preset} (cached after the first build)")
     env = Envelope.for_rider(rider)
     say(f"[2/3] building and solving the OCP on {road.name} ({road.length_m:.0f} m) with IPOPT ...")
-    sol = solve_min_time(road, rider, options, envelope=env)
+    rounds = solve_refined(road, rider, options, envelope=env, rounds=args.refine)
+    sol = rounds[-1]
     say(f"[3/3] {sol.status} after {sol.iterations} iterations, {sol.solve_wall_s:.1f} s")
     out = sol.summary()
+    if args.refine:
+        out["refinement"] = [
+            {"nodes": r.nodes, "time_s": round(r.time_s, 4), "status": r.status} for r in rounds
+        ]
+    if args.multi_start:
+        say("      multi-start check: three more initial guesses ...")
+        out["multi_start"] = multi_start(road, rider, options, envelope=env)
     if args.out:
         path = sol.save(args.out)
         out["out"] = str(path)

@@ -65,9 +65,18 @@ class OcpOptions:
     verbose: bool = False
     fixed_line: tuple[np.ndarray, np.ndarray] | None = None  # (s_m, n_m): optimise speed only
     control_rate_weight: float = 1e-4  # s per (m/s²)² of change between nodes (see docstring)
+    grid_s_m: np.ndarray | None = None  # explicit node positions (e.g. a refined mesh)
 
 
 def node_grid(road: Road, options: OcpOptions) -> np.ndarray:
+    """The OCP's nodes: ``grid_s_m`` as given, else uniform by ``nodes`` or ``spacing_m``."""
+    if options.grid_s_m is not None:
+        s = np.asarray(options.grid_s_m, dtype=float)
+        if s.ndim != 1 or len(s) < 3 or not np.isfinite(s).all() or (np.diff(s) <= 0).any():
+            raise ValueError("OCP: grid_s_m must be >= 3 finite, increasing positions")
+        if s[0] < road.s_m[0] - 1e-9 or s[-1] > road.s_m[-1] + 1e-9:
+            raise ValueError(f"OCP: grid_s_m spans {s[0]:.1f}..{s[-1]:.1f} m, beyond the road")
+        return s
     a = road.s_m[0] if options.s_start_m is None else float(options.s_start_m)
     b = road.s_m[-1] if options.s_end_m is None else float(options.s_end_m)
     if not (road.s_m[0] <= a < b <= road.s_m[-1] + 1e-9):
@@ -104,8 +113,9 @@ def check_problem(road: Road, s: np.ndarray, options: OcpOptions) -> None:
     if options.gg_margin_mps2 < 0 or options.lateral_margin_m < 0:
         raise ValueError("OCP: margins must be >= 0")
     # a grid step must resolve the tightest bend: at most half its radius (< 30° a step)
-    h = s[1] - s[0]
-    k = np.abs(road.interp(np.linspace(s[0], s[-1], 20 * len(s)), "omega_z")).max()
+    mid = 0.5 * (s[1:] + s[:-1])
+    k = np.abs(road.interp(mid, "omega_z")).max()
+    h = float(np.diff(s).max())
     if k > 0 and h > 0.5 / k:
         raise ValueError(
             f"OCP: grid spacing {h:.2f} m is too coarse for the smallest radius {1 / k:.1f} m "
@@ -126,7 +136,7 @@ def solve_min_time(
     check_problem(road, s, options)
     t_start = time.perf_counter()
     n_nodes = len(s)
-    h = s[1] - s[0]
+    h = np.diff(s)
     at = {k: road.interp(s, k) for k in ("omega_x", "omega_y", "omega_z", "pitch_rad", "bank_rad")}
     wl = road.interp(s, "width_left_m") - options.lateral_margin_m
     wr = road.interp(s, "width_right_m") - options.lateral_margin_m
@@ -146,7 +156,7 @@ def solve_min_time(
 
     # ------------------------------------------------------------------ transcribe
     def trapezoid(f: ca.SX) -> ca.SX:
-        return 0.5 * h * (f[:-1] + f[1:])
+        return 0.5 * ca.DM(h) * (f[:-1] + f[1:])
 
     defects = [
         N[1:] - N[:-1] - trapezoid(dn),
@@ -263,3 +273,82 @@ def initial_guess(s: np.ndarray, qss: QssProfile, warm: Solution | None) -> np.n
     else:
         n, chi, v, ax, ay = (getattr(qss, k) for k in keys)
     return np.concatenate([n, chi, v / V_SCALE, ax / A_SCALE, ay / A_SCALE])
+
+
+def refine_grid(
+    sol: Solution, max_dv_mps: float = 0.3, max_da_mps2: float = 0.5, max_dchi_rad: float = 0.03
+) -> np.ndarray:
+    """Mesh refinement (thesis §5.5.4): the solution's nodes, with a node added in the
+    middle of every interval where v, a_x, a_y or χ change by more than the limits."""
+    fast = (
+        (np.abs(np.diff(sol.v_mps)) > max_dv_mps)
+        | (np.abs(np.diff(sol.ax_mps2)) > max_da_mps2)
+        | (np.abs(np.diff(sol.ay_mps2)) > max_da_mps2)
+        | (np.abs(np.diff(sol.chi_rad)) > max_dchi_rad)
+    )
+    mids = 0.5 * (sol.s_m[1:] + sol.s_m[:-1])[fast]
+    return np.sort(np.concatenate([sol.s_m, mids]))
+
+
+def solve_refined(
+    road: Road,
+    rider: RiderBike,
+    options: OcpOptions = OcpOptions(),
+    envelope: Envelope | None = None,
+    rounds: int = 2,
+) -> list[Solution]:
+    """Solve, then ``rounds`` times refine the mesh where the solution changes fast and
+    re-solve from the previous solution. Returns every round's Solution."""
+    env = (envelope or Envelope.for_rider(rider)).with_rider(rider)
+    sols = [solve_min_time(road, rider, options, env)]
+    for _ in range(rounds):
+        grid = refine_grid(sols[-1])
+        if len(grid) == sols[-1].nodes:
+            break
+        sols.append(
+            solve_min_time(
+                road, rider, replace(options, grid_s_m=grid, nodes=None, spacing_m=None), env, sols[-1]
+            )
+        )
+    return sols
+
+
+def multi_start(
+    road: Road, rider: RiderBike, options: OcpOptions = OcpOptions(), envelope: Envelope | None = None,
+    rel_tol: float = 1e-4,
+) -> dict[str, object]:  # fmt: skip
+    """The global-optimality check of thesis app. F: solve from different initial guesses
+    (the QSS profile on the centerline and on lines shifted to either side, and at 80 %
+    of its speed) and report whether the optima agree within ``rel_tol``."""
+    env = (envelope or Envelope.for_rider(rider)).with_rider(rider)
+    base = solve_min_time(road, rider, options, env)
+    s = base.s_m
+    wl = road.interp(s, "width_left_m") - options.lateral_margin_m
+    wr = road.interp(s, "width_right_m") - options.lateral_margin_m
+    guesses = {"centerline QSS": None}
+    for label, n in (("left QSS", 0.5 * wl), ("right QSS", -0.5 * wr)):
+        q = qss_profile(road, env, s, n, options.v0_mps, options.gg_margin_mps2, options.v_max_mps)
+        guesses[label] = q
+    slow = qss_profile(road, env, s, None, options.v0_mps, options.gg_margin_mps2, options.v_max_mps)
+    guesses["80 % speed"] = replace(
+        slow, v_mps=0.8 * slow.v_mps, ax_mps2=0.64 * slow.ax_mps2, ay_mps2=0.64 * slow.ay_mps2
+    )
+    times = {"centerline QSS": base.time_s}
+    converged = {"centerline QSS": base.converged}
+    for label, q in guesses.items():
+        if q is None:
+            continue
+        warm = Solution.from_states(
+            road, rider, env, s, q.n_m, q.chi_rad, q.v_mps, q.ax_mps2, q.ay_mps2, options.gg_margin_mps2,
+            "guess", False, 0, 0.0,
+        )  # fmt: skip
+        sol = solve_min_time(road, rider, options, env, warm)
+        times[label], converged[label] = sol.time_s, sol.converged
+    ok = [t for label, t in times.items() if converged[label]]
+    spread = (max(ok) - min(ok)) / min(ok) if ok else float("nan")
+    return {
+        "times_s": times,
+        "converged": converged,
+        "relative_spread": spread,
+        "agree": bool(ok) and spread <= rel_tol,
+    }

@@ -182,3 +182,26 @@ def test_infeasible_fixed_line_is_refused(envelopes) -> None:
             OcpOptions(nodes=500, fixed_line=(s, np.full(50, 4.0))),
             envelope=envelopes["optimal"],
         )
+
+
+def test_mesh_refinement_adds_nodes_where_the_solution_changes_fast(envelopes) -> None:
+    from ocp.min_time import solve_refined
+
+    opts = OcpOptions(s_start_m=1380.0, s_end_m=1600.0, spacing_m=2.0, v0_mps=18.0)
+    sols = solve_refined(l218_like(), RiderBike(), opts, envelope=envelopes["optimal"], rounds=2)
+    assert len(sols) >= 2 and all(s.converged for s in sols)
+    assert sols[-1].nodes > sols[0].nodes
+    # nodes went where v changes fast; the refined optimum barely moves (the grid was fine)
+    assert sols[-1].accuracy()["max_dv_mps"] < sols[0].accuracy()["max_dv_mps"]
+    assert sols[-1].accuracy()["min_spacing_m"] < 2.0
+    assert sols[-1].time_s == pytest.approx(sols[0].time_s, rel=2e-4)
+    assert sols[1].iterations < sols[0].iterations  # warm start
+
+
+def test_multi_start_agrees(envelopes) -> None:
+    from ocp.min_time import multi_start
+
+    opts = OcpOptions(s_start_m=1380.0, s_end_m=1600.0, spacing_m=2.0, v0_mps=18.0)
+    report = multi_start(l218_like(), RiderBike(), opts, envelope=envelopes["optimal"])
+    assert len(report["times_s"]) == 4 and all(report["converged"].values())
+    assert report["agree"] and report["relative_spread"] < 1e-4
