@@ -56,6 +56,8 @@ class OcpOptions:
     v0_mps: float | None = 10.0
     n0_m: float | None = 0.0
     chi0_rad: float | None = 0.0
+    v_end_mps: float | None = None  # final state: free unless given
+    n_end_m: float | None = None
     gg_margin_mps2: float = 0.0
     lateral_margin_m: float = 0.0
     v_min_mps: float = 1.0
@@ -110,6 +112,14 @@ def check_problem(road: Road, s: np.ndarray, options: OcpOptions) -> None:
         raise ValueError(f"OCP: v0_mps must be > 0, got {options.v0_mps}")
     if options.n0_m is not None and not (-wr[0] <= options.n0_m <= wl[0]):
         raise ValueError(f"OCP: n0_m = {options.n0_m} lies off the usable road [{-wr[0]:.2f}, {wl[0]:.2f}] m")
+    if options.n_end_m is not None and not (-wr[-1] <= options.n_end_m <= wl[-1]):
+        raise ValueError(
+            f"OCP: n_end_m = {options.n_end_m} lies off the usable road [{-wr[-1]:.2f}, {wl[-1]:.2f}] m"
+        )
+    if options.v_end_mps is not None and not (options.v_min_mps <= options.v_end_mps <= options.v_max_mps):
+        raise ValueError(
+            f"OCP: v_end_mps = {options.v_end_mps} lies outside [{options.v_min_mps}, {options.v_max_mps}]"
+        )
     if options.gg_margin_mps2 < 0 or options.lateral_margin_m < 0:
         raise ValueError("OCP: margins must be >= 0")
     # a grid step must resolve the tightest bend: at most half its radius (< 30° a step)
@@ -181,6 +191,8 @@ def solve_min_time(
         (0, options.n0_m, 1.0),
         (n_nodes, options.chi0_rad, 1.0),
         (2 * n_nodes, options.v0_mps, V_SCALE),
+        (n_nodes - 1, options.n_end_m, 1.0),
+        (3 * n_nodes - 1, options.v_end_mps, V_SCALE),
     ):
         if value is not None:
             lbx[offset] = ubx[offset] = value / scale

@@ -18,6 +18,31 @@ _ARRAYS = ("s_m", "n_m", "chi_rad", "v_mps", "ax_mps2", "ay_mps2", "t_s", "x_m",
 ACCEL_THRESHOLD_MPS2 = 0.1  # thesis: braking / accelerating when |a_x| > 0.1 m/s²
 
 
+CORNER_RADIUS_M = 100.0  # a corner: where the road's radius is below this
+
+
+def corner_speeds(s_m: np.ndarray, omega_z: np.ndarray, v_mps: np.ndarray) -> list[dict[str, float]]:
+    """Per corner (a stretch with radius < 100 m, left or right): where it starts and
+    ends, the minimum speed and where, and the exit speed (the thesis's corner metrics)."""
+    curved = np.abs(omega_z) > 1 / CORNER_RADIUS_M
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], curved.astype(int), [0]])))
+    out = []
+    for a, b in zip(edges[::2], edges[1::2] - 1, strict=True):
+        i = a + int(np.argmin(v_mps[a : b + 1]))
+        side = "left" if omega_z[a : b + 1].mean() > 0 else "right"
+        out.append(
+            {
+                "s_start_m": float(s_m[a]),
+                "s_end_m": float(s_m[b]),
+                "side": side,
+                "min_speed_mps": float(v_mps[i]),
+                "min_speed_s_m": float(s_m[i]),
+                "exit_speed_mps": float(v_mps[b]),
+            }
+        )
+    return out
+
+
 def node_loads(road: Road, s_m, n_m, chi_rad, v_mps) -> Loads:
     """The road's loads on the rider at states (s, n, χ, v) (arrays or scalars)."""
     at = {k: road.interp(s_m, k) for k in ("pitch_rad", "bank_rad", "omega_x", "omega_y", "omega_z")}
@@ -82,6 +107,7 @@ class Solution:
         usage = envelope.usage(ax_mps2, ay_mps2, loads, margin_mps2)
         segs = tuple((g.name, g.s_start_m, g.s_end_m) for g in road.segments)
         extra = {k: v for k, v in (("objective_s", objective_s), ("qss_time_s", qss_time_s)) if v is not None}
+        extra["corners"] = corner_speeds(s_m, oz, v_mps)
         return Solution(
             road.name, rider, s_m, n_m, chi_rad, v_mps, ax_mps2, ay_mps2, t,
             world[:, 0], world[:, 1], world[:, 2], usage, status, converged, iterations,
@@ -151,6 +177,7 @@ class Solution:
             "qss_time_s": round(self.extra["qss_time_s"], 4) if "qss_time_s" in self.extra else None,
             "gg_margin_mps2": self.margin_mps2,
             "segment_times_s": {k: round(v, 3) for k, v in self.segment_times().items()},
+            "corners": self.extra.get("corners", []),
             "accuracy": self.accuracy(),
             "rider": self.rider.as_dict(),
         }

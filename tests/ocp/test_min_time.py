@@ -205,3 +205,23 @@ def test_multi_start_agrees(envelopes) -> None:
     report = multi_start(l218_like(), RiderBike(), opts, envelope=envelopes["optimal"])
     assert len(report["times_s"]) == 4 and all(report["converged"].values())
     assert report["agree"] and report["relative_spread"] < 1e-4
+
+
+def test_corner_metrics_and_fixed_final_state(l218_solution, envelopes) -> None:
+    _, sol = l218_solution
+    hairpin = [c for c in sol.extra["corners"] if c["s_start_m"] < 1480 < c["s_end_m"]]
+    assert len(hairpin) == 1 and hairpin[0]["side"] == "right"
+    c = hairpin[0]
+    assert c["min_speed_mps"] == pytest.approx(
+        sol.v_mps[(sol.s_m >= c["s_start_m"]) & (sol.s_m <= c["s_end_m"])].min()
+    )
+    assert c["exit_speed_mps"] > c["min_speed_mps"]
+    # a fixed final state is met, and costs time against the free one
+    opts = OcpOptions(s_start_m=1380.0, s_end_m=1600.0, spacing_m=1.0, v0_mps=18.0)
+    free = solve_min_time(l218_like(), RiderBike(), opts, envelope=envelopes["optimal"])
+    fixed = solve_min_time(
+        l218_like(), RiderBike(), replace(opts, v_end_mps=10.0, n_end_m=0.0), envelope=envelopes["optimal"]
+    )
+    assert fixed.converged
+    assert fixed.v_mps[-1] == pytest.approx(10.0) and fixed.n_m[-1] == pytest.approx(0.0, abs=1e-9)
+    assert fixed.time_s > free.time_s
