@@ -157,11 +157,20 @@ class Envelope:
     # ------------------------------------------------------------------ the shape
     def rho(self, beta: Any, mu: Any = None) -> np.ndarray:
         """Radius of the τ-shape about c in direction β (from +τ_y), at friction μ."""
-        beta = np.asarray(beta, dtype=float)
+        return self._spline(beta, mu, _horner)
+
+    def _drho(self, beta: Any, mu: Any) -> np.ndarray:
+        """dρ/dβ."""
+        return self._spline(beta, mu, _horner_derivative)
+
+    def _spline(self, beta: Any, mu: Any, piece) -> np.ndarray:
+        """``piece`` of the cubic on β's cell, linear between the μ slices."""
         i, w = self._mu_weights(mu)
-        j, t = _spline_cell(beta, self.beta_rad[1] - self.beta_rad[0], len(self.beta_rad), np)
-        r0 = _horner(self.coef[i, j], t)
-        r1 = _horner(self.coef[np.minimum(i + 1, len(self.mu_grid) - 1), j], t)
+        j, t = _spline_cell(
+            np.asarray(beta, dtype=float), self.beta_rad[1] - self.beta_rad[0], len(self.beta_rad), np
+        )
+        r0 = piece(self.coef[i, j], t)
+        r1 = piece(self.coef[np.minimum(i + 1, len(self.mu_grid) - 1), j], t)
         return r0 + w * (r1 - r0)
 
     def _mu_weights(self, mu: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -333,13 +342,6 @@ class Envelope:
         t_exit = np.minimum(np.where(rho_out, t_rho, hi), t_pow)
         valid = hit & (nu > 0) & (t_exit >= t_near)
         return np.where(valid, t_near, np.nan).reshape(shape), np.where(valid, t_exit, np.nan).reshape(shape)
-
-    def _drho(self, beta: np.ndarray, mu: Any) -> np.ndarray:
-        i, w = self._mu_weights(mu)
-        j, t = _spline_cell(beta, self.beta_rad[1] - self.beta_rad[0], len(self.beta_rad), np)
-        d0 = _horner_derivative(self.coef[i, j], t)
-        d1 = _horner_derivative(self.coef[np.minimum(i + 1, len(self.mu_grid) - 1), j], t)
-        return d0 + w * (d1 - d0)
 
     def boundary(
         self, loads: Loads, n_directions: int = 72, margin_mps2: float = 0.0, mu: Any = None
