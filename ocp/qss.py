@@ -111,7 +111,7 @@ def qss_profile(
     lo_l, hi_l = lo_grid.tolist(), hi_grid.tolist()
     dty = (ty_max - ty_min) / (len(ty_grid) - 1)
 
-    def ax_limit(v: float, k: int, upper: bool) -> float:
+    def ax_limit(v: float, k: int, upper: bool) -> float:  # bounds() for one node, in floats
         nu = v * v * zeta[k] - gzl[k]
         if nu <= 0:
             return 0.0
