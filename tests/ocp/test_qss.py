@@ -1,0 +1,47 @@
+"""The quasi-steady forward-backward profile against known answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from descent_env.loads import Loads
+from descent_env.params import GRAVITY_MPS2, RiderBike
+from descent_env.road_synthetic import arc, build_road, l218_like, straight
+from ocp.qss import qss_profile
+
+
+def test_coasting_down_a_constant_grade(envelopes) -> None:
+    rider = RiderBike(max_power_w=0.0)
+    env = envelopes["optimal"].with_rider(rider)
+    grade, length, v0 = 0.08, 600.0, 5.0
+    road = build_road([straight(length)], name="ramp", grade_profile=[(0, grade)], spacing_m=0.5)
+    q = qss_profile(road, env, v0_mps=v0)
+    k = 0.5 * rider.air_density_kgpm3 * rider.cda_m2 / rider.mass_kg
+    g_sin = GRAVITY_MPS2 * np.sin(np.arctan(grade))
+    ode = solve_ivp(
+        lambda s, y: [(g_sin - k * y[0] ** 2) / y[0], 1 / y[0]], (0, length), [v0, 0.0], rtol=1e-10
+    )
+    assert q.time_s == pytest.approx(ode.y[1, -1], rel=2e-3)
+
+
+def test_lateral_limit_on_a_flat_arc(envelopes) -> None:
+    env = envelopes["optimal"]
+    radius = 50.0
+    road = build_road([arc(200.0, radius)], name="arc", spacing_m=0.5)
+    q = qss_profile(road, env)
+    # independent: the highest speed at which some a_x (here: a scan) makes a_y = v²/R feasible
+    ax = np.linspace(-8.0, 2.0, 4001)
+    v_lim = brentq(lambda v: float(env.usage(ax, v**2 / radius, Loads(v_mps=v)).min()) - 1, 3, 30)
+    np.testing.assert_allclose(q.v_lateral_limit_mps[10:-10], v_lim, rtol=2e-3)
+
+
+def test_braking_into_the_hairpin_is_feasible(envelopes) -> None:
+    env = envelopes["optimal"]
+    q = qss_profile(l218_like(), env, v0_mps=10.0)
+    hairpin = (q.s_m > 1460) & (q.s_m < 1500)
+    assert q.v_mps[hairpin].max() <= q.v_lateral_limit_mps[hairpin].max() + 1e-9
+    assert q.ax_mps2.min() < -3.0  # it brakes hard before the hairpin
+    assert q.v_mps[q.s_m < 1400].max() > 1.4 * q.v_mps[hairpin].min()
