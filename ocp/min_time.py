@@ -110,9 +110,9 @@ def check_problem(road: Road, s: np.ndarray, options: OcpOptions) -> None:
         )
     if options.v0_mps is not None and not (options.v0_mps > 0):
         raise ValueError(f"OCP: v0_mps must be > 0, got {options.v0_mps}")
-    if options.n0_m is not None and not (-wr[0] <= options.n0_m <= wl[0]):
+    if options.n0_m is not None and not (-wr[0] - 1e-6 <= options.n0_m <= wl[0] + 1e-6):
         raise ValueError(f"OCP: n0_m = {options.n0_m} lies off the usable road [{-wr[0]:.2f}, {wl[0]:.2f}] m")
-    if options.n_end_m is not None and not (-wr[-1] <= options.n_end_m <= wl[-1]):
+    if options.n_end_m is not None and not (-wr[-1] - 1e-6 <= options.n_end_m <= wl[-1] + 1e-6):
         raise ValueError(
             f"OCP: n_end_m = {options.n_end_m} lies off the usable road [{-wr[-1]:.2f}, {wl[-1]:.2f}] m"
         )
