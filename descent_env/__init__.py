@@ -1,0 +1,15 @@
+"""descent_env: the road model, the shared dynamics, the g-g envelope and the Gymnasium env.
+
+Importing the package registers ``descent_env/Descent-v0`` (``l218-like``) and one id per
+bundled road, ``descent_env/Descent-<road>-v0``.
+"""
+
+from gymnasium.envs.registration import register as _register
+
+from descent_env.roads import BUNDLED as _BUNDLED
+
+_register(id="descent_env/Descent-v0", entry_point="descent_env.env:DescentEnv")
+for _name in _BUNDLED:
+    _register(
+        id=f"descent_env/Descent-{_name}-v0", entry_point="descent_env.env:DescentEnv", kwargs={"road": _name}
+    )

@@ -1,0 +1,65 @@
+"""A simple, honest controller: follow the centerline, ride a cautious speed target."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from descent_env.env import DescentEnv
+from descent_env.params import GRAVITY_MPS2
+
+
+class CenterlineController:
+    """Speed target from the curvature ahead (lateral at ``grip_share`` of μg, braking at
+    ``brake_mps2``) and a lateral law that steers back to the centerline:
+    a_y = v² (Ω_z + k_χ (χ_d − χ)), χ_d = −k_n n (from dχ/ds ≈ a_y/v² − Ω_z, dn/ds ≈ χ)."""
+
+    def __init__(self, env: DescentEnv, grip_share: float = 0.6, brake_mps2: float = 2.5,
+                 k_n: float = 0.15, k_chi: float = 0.6, k_v: float = 1.0) -> None:  # fmt: skip
+        self.env = env
+        road = env.road
+        mu_g = env.config.rider.mu * GRAVITY_MPS2
+        k = np.maximum(np.abs(road.omega_z), 1e-4)
+        v_curve = np.minimum(np.sqrt(grip_share * mu_g / k), 30.0)
+        # the fastest speed from which the curves ahead can still be reached braking at brake_mps2
+        v2 = v_curve**2
+        ds = road.spacing_m
+        for i in range(len(v2) - 2, -1, -1):
+            v2[i] = min(v2[i], v2[i + 1] + 2 * brake_mps2 * ds)
+        self.v_target = np.sqrt(v2)
+        self.k_n, self.k_chi, self.k_v = k_n, k_chi, k_v
+
+    def __call__(self, obs: np.ndarray | None = None) -> np.ndarray:
+        env = self.env
+        n, chi, v, _ = env._state
+        s = env._s
+        oz = env.road.interp(s, "omega_z")
+        target = float(np.interp(s, env.road.s_m, self.v_target))
+        chi_d = -self.k_n * n
+        ay = v**2 * (oz + self.k_chi * (chi_d - chi))
+        # ask only for the a_x the envelope allows beside this a_y (80 % of it), so that the
+        # clip never has to trade the lateral acceleration away
+        cfg = env.config
+        loads = env._loads(s, n, chi, v)
+        cx, cy = (float(c) for c in env.envelope.center_accel(loads))
+        up, down = (
+            float(r)
+            for r in env.envelope.radius(np.array([np.pi / 2, -np.pi / 2]), loads, cfg.gg_margin_mps2)
+        )
+        ax = float(np.clip(self.k_v * (target - v), cx - 0.8 * down, cx + 0.8 * up))
+        return np.array(
+            [np.clip(ax / cfg.ax_scale_mps2, -1, 1), np.clip(ay / cfg.ay_scale_mps2, -1, 1)], dtype=np.float32
+        )
+
+
+def run_episode(env: DescentEnv, controller, seed: int | None = None) -> dict[str, float | bool]:
+    """Roll one episode out; its time, return and how it ended."""
+    obs, _ = env.reset(seed=seed)
+    total, info, steps = 0.0, {}, 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(controller(obs))
+        total += reward
+        steps += 1
+        if terminated or truncated:
+            break
+    return {"return": total, "time_s": info["t_s"], "finished": info["finished"], "crashed": info["crashed"],
+            "stalled": info["stalled"], "steps": steps}  # fmt: skip

@@ -1,0 +1,126 @@
+"""The Gymnasium env: API checks, determinism, the shared physics, no exploit in ending early."""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import descent_env  # noqa: F401  (registers the ids)
+from descent_env import dynamics as dyn
+from descent_env.heuristic import CenterlineController, run_episode
+
+
+def make(**kwargs):
+    return gym.make("descent_env/Descent-v0", **kwargs)
+
+
+def test_gymnasium_and_sb3_checkers_pass_without_warnings(envelopes) -> None:
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(make().unwrapped)
+        sb3_check_env(make().unwrapped, warn=True)
+
+
+def test_seeded_determinism_and_pickling(envelopes) -> None:
+    def rollout(seed: int) -> list[float]:
+        env = make(random_start=True)
+        env.reset(seed=seed)
+        env.action_space.seed(seed)
+        out = []
+        for _ in range(50):
+            obs, r, term, trunc, _ = env.step(env.action_space.sample())
+            out.append(r)
+            if term or trunc:
+                break
+        return out
+
+    assert rollout(3) == rollout(3)
+    assert rollout(3) != rollout(4)
+    env = make().unwrapped
+    env.reset(seed=0)
+    env.step(np.array([0.2, 0.0], dtype=np.float32))
+    clone = pickle.loads(pickle.dumps(env))
+    a = np.array([0.1, 0.05], dtype=np.float32)
+    np.testing.assert_array_equal(clone.step(a)[0], env.step(a)[0])
+
+
+def test_trajectory_equals_an_independent_ode_integration(envelopes) -> None:
+    env = make().unwrapped
+    env.reset(seed=0)
+    road = env.road
+    y = np.array([0.0, 0.0, 10.0, 0.0])
+    s = 0.0
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        action = rng.uniform([-0.3, -0.02], [0.3, 0.02]).astype(np.float32)  # stays on the road
+        _, _, term, _, info = env.step(action)
+        ax, ay = info["applied_mps2"]
+        sol = solve_ivp(
+            lambda si, yi, ax=ax, ay=ay: dyn.state_derivatives(yi[0], yi[1], yi[2], ax, ay, road.interp(si, "omega_z")),
+            (s, info["s_m"]), y, rtol=1e-11, atol=1e-11,
+        )  # fmt: skip
+        y, s = sol.y[:, -1], info["s_m"]
+        np.testing.assert_allclose(env._state, y, rtol=1e-6, atol=1e-6)  # RK4 over 2 m vs adaptive
+        assert not term
+
+
+def test_ending_early_never_pays(envelopes) -> None:
+    from descent_env.params import RiderBike
+    from ocp.min_time import OcpOptions, solve_min_time
+
+    optimum = solve_min_time(
+        make().unwrapped.road, RiderBike(), OcpOptions(nodes=600), envelope=envelopes["optimal"]
+    )
+    rng = np.random.default_rng(0)
+    for trial in range(30):
+        env = make()
+        env.reset(seed=trial)
+        total, steps = 0.0, 0
+        steer = rng.choice([-1.0, 1.0])
+        while True:  # random, then adversarial: full throttle and a hard swerve at a random moment
+            a = rng.uniform(-1, 1, 2) if steps < rng.integers(1, 400) else np.array([1.0, steer])
+            _, r, term, trunc, info = env.step(a.astype(np.float32))
+            total += r
+            steps += 1
+            if term or trunc:
+                break
+        assert info["crashed"] or info["stalled"] or info["finished"]
+        assert total < -optimum.time_s + 1e-6
+
+
+def test_nan_action_raises(envelopes) -> None:
+    env = make()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be finite"):
+        env.step(np.array([np.nan, 0.0], dtype=np.float32))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"preview_m": (0.0, 5000.0)}, "preview"),
+        ({"lateral_margin_m": 3.5}, "wider than the road"),
+        ({"ds_m": 0.0}, "ds_m"),
+    ],
+)
+def test_bad_configuration(envelopes, kwargs, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        make(**kwargs)
+    with pytest.raises(gym.error.Error):
+        gym.make("descent_env/Descent-nowhere-v0")
+
+
+@pytest.mark.parametrize("road", ["l218-like", "redebus"])
+def test_heuristic_finishes(envelopes, road: str) -> None:
+    env = gym.make(f"descent_env/Descent-{road}-v0").unwrapped
+    result = run_episode(env, CenterlineController(env), seed=0)
+    assert result["finished"] and not result["crashed"]
+    assert result["return"] == pytest.approx(-result["time_s"])
