@@ -63,10 +63,11 @@ def test_trajectory_equals_an_independent_ode_integration(envelopes) -> None:
         action = rng.uniform([-0.3, -0.02], [0.3, 0.02]).astype(np.float32)  # stays on the road
         _, _, term, _, info = env.step(action)
         ax, ay = info["applied_mps2"]
-        sol = solve_ivp(
-            lambda si, yi, ax=ax, ay=ay: dyn.state_derivatives(yi[0], yi[1], yi[2], ax, ay, road.interp(si, "omega_z")),
-            (s, info["s_m"]), y, rtol=1e-11, atol=1e-11,
-        )  # fmt: skip
+
+        def rhs(si, yi, ax=ax, ay=ay):
+            return dyn.state_derivatives(yi[0], yi[1], yi[2], ax, ay, road.interp(si, "omega_z"))
+
+        sol = solve_ivp(rhs, (s, info["s_m"]), y, rtol=1e-11, atol=1e-11)
         y, s = sol.y[:, -1], info["s_m"]
         np.testing.assert_allclose(env._state, y, rtol=1e-6, atol=1e-6)  # RK4 over 2 m vs adaptive
         assert not term
