@@ -125,3 +125,28 @@ def test_heuristic_finishes(envelopes, road: str) -> None:
     result = run_episode(env, CenterlineController(env), seed=0)
     assert result["finished"] and not result["crashed"]
     assert result["return"] == pytest.approx(-result["time_s"])
+
+
+def test_replaying_the_optimum_finishes_within_one_percent(envelopes) -> None:
+    """The bare optimum rides exactly on the road's edge and the envelope's edge, so any
+    feedback correction leaves the road; the optimum planned with small margins
+    (0.2 m, 0.2 m/s², 0.2 % slower) leaves the feedback room and is replayed."""
+    from descent_env.params import RiderBike
+    from descent_env.replay import ReplayController
+    from ocp.min_time import OcpOptions, solve_min_time
+
+    env = make().unwrapped
+    env_opt = envelopes["optimal"]
+    bare = solve_min_time(env.road, RiderBike(), OcpOptions(nodes=1000), envelope=env_opt)
+    planned = solve_min_time(
+        env.road,
+        RiderBike(),
+        OcpOptions(nodes=1000, lateral_margin_m=0.2, gg_margin_mps2=0.2),
+        envelope=env_opt,
+    )
+    result = run_episode(env, ReplayController(env, planned, inset_m=0.0), seed=0)
+    assert result["finished"] and not result["crashed"]
+    assert result["time_s"] == pytest.approx(bare.time_s, rel=0.01)
+    assert result["time_s"] == pytest.approx(planned.time_s, rel=2e-3)
+    # the optimum is a true bound: no replay beats it by more than the integration error
+    assert result["time_s"] > bare.time_s * (1 - 1e-3)
