@@ -16,6 +16,9 @@ from descent_env.road import Road
 from descent_env.roads import load_road
 
 OBS_BOUND = 10.0
+_HERE = ("pitch_rad", "bank_rad", "omega_x", "omega_y", "omega_z", "width_left_m", "width_right_m")
+_AHEAD = ("omega_z", "pitch_rad", "bank_rad", "width_left_m", "width_right_m")
+_AHEAD_SCALE = np.array([20.0, 5.0, 5.0, 0.2, 0.2])
 
 
 @dataclass(frozen=True)
@@ -151,8 +154,7 @@ class DescentEnv(gym.Env):
         self._steps += 1
         dt = float(y[3] - t)
         n, chi, v = y[0], y[1], y[2]
-        wl = road.interp(s_new, "width_left_m") - cfg.lateral_margin_m
-        wr = road.interp(s_new, "width_right_m") - cfg.lateral_margin_m
+        wl, wr = road.sample(s_new, ("width_left_m", "width_right_m")) - cfg.lateral_margin_m
         crashed = bool(not np.isfinite(y).all() or n > wl or n < -wr or abs(chi) >= np.deg2rad(85))
         stalled = bool(not crashed and v < cfg.stall_mps)
         finished = bool(not (crashed or stalled) and s_new >= road.length_m - 1e-9)
@@ -183,27 +185,17 @@ class DescentEnv(gym.Env):
 
     # ------------------------------------------------------------------ helpers
     def _loads(self, s: float, n: float, chi: float, v: float) -> Loads:
-        r = self.road
-        return Loads.on_road(
-            v, r.interp(s, "pitch_rad"), r.interp(s, "bank_rad"), chi, n,
-            r.interp(s, "omega_x"), r.interp(s, "omega_y"), r.interp(s, "omega_z"),
-        )  # fmt: skip
+        pitch, bank, ox, oy, oz, _, _ = self.road.sample(s, _HERE)
+        return Loads.on_road(v, pitch, bank, chi, n, ox, oy, oz)
 
     def _observation(self) -> np.ndarray:
         r, cfg = self.road, self.config
         n, chi, v, _ = self._state
         s = self._s
-        wl, wr = r.interp(s, "width_left_m"), r.interp(s, "width_right_m")
-        loads = self._loads(s, n, chi, max(v, 0.1))
+        pitch, bank, ox, oy, oz, wl, wr = r.sample(s, _HERE)
+        loads = Loads.on_road(max(v, 0.1), pitch, bank, chi, n, ox, oy, oz)
         reach = self.envelope.radius(np.array([-np.pi / 2, np.pi / 2, 0.0, np.pi]), loads, cfg.gg_margin_mps2)
-        ahead = s + self.preview
-        prev = [
-            20.0 * r.interp(ahead, "omega_z"),
-            5.0 * r.interp(ahead, "pitch_rad"),
-            5.0 * r.interp(ahead, "bank_rad"),
-            r.interp(ahead, "width_left_m") / 5.0,
-            r.interp(ahead, "width_right_m") / 5.0,
-        ]
+        ahead = (r.sample(s + self.preview, _AHEAD) * _AHEAD_SCALE).T.ravel()
         head = [
             (2 * n - (wl - wr)) / (wl + wr),
             chi / (np.pi / 2),
@@ -211,7 +203,7 @@ class DescentEnv(gym.Env):
             *(reach / GRAVITY_MPS2),
             s / r.length_m,
         ]
-        obs = np.concatenate([np.asarray(head, dtype=float), np.concatenate(prev)])
+        obs = np.concatenate([np.asarray(head, dtype=float), ahead])
         return np.clip(np.nan_to_num(obs), -OBS_BOUND, OBS_BOUND).astype(np.float32)
 
 
@@ -219,7 +211,7 @@ def rk4(y: np.ndarray, s: float, ds: float, substeps: int, ax: float, ay: float,
     """Integrate d(n, χ, v, t)/ds over [s, s + ds] with RK4, controls held."""
 
     def f(si: float, yi: np.ndarray) -> np.ndarray:
-        return np.array(dyn.state_derivatives(yi[0], yi[1], yi[2], ax, ay, road.interp(si, "omega_z")))
+        return np.array(dyn.state_derivatives(yi[0], yi[1], yi[2], ax, ay, road.sample(si, ("omega_z",))[0]))
 
     h = ds / substeps
     for k in range(substeps):

@@ -194,6 +194,20 @@ class Road:
             return a[i] * (1 - w) + a[i + 1] * w + laps * turn
         return a[i] * (1 - w) + a[i + 1] * w
 
+    def sample(self, s: np.ndarray | float, names: tuple[str, ...]) -> np.ndarray:
+        """Several quantities at once (shape s.shape + (len(names),)): one cell lookup for
+        all, the env's per-step path. Heading is not wrapped on closed roads here."""
+        i, w = self._locate(s)
+        table = self._stacked(names)
+        w = np.asarray(w)[..., None]
+        return table[i] * (1 - w) + table[i + 1] * w
+
+    def _stacked(self, names: tuple[str, ...]) -> np.ndarray:
+        cache = self.__dict__.setdefault("_stacked_cache", {})
+        if names not in cache:
+            cache[names] = np.column_stack([getattr(self, k) for k in names])
+        return cache[names]
+
     def _locate(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """Grid cell index and weight of s on the uniform grid."""
         s = np.asarray(s, dtype=float)
