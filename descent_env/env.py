@@ -40,6 +40,12 @@ class EnvConfig:
     stall_mps: float = 1.0
     slow_reference_mps: float = 2.0  # ending early costs the time still to go at this speed
     max_steps: int | None = None  # default: 4 × the road's steps
+    # domain randomisation per episode: (low, high) ranges, None keeps the rider's value
+    mu_range: tuple[float, float] | None = None
+    mass_range_kg: tuple[float, float] | None = None
+    cda_range_m2: tuple[float, float] | None = None
+    power_range_w: tuple[float, float] | None = None
+    preview_noise: float = 0.0  # std of Gaussian noise on the (scaled) preview, noisy road data
 
 
 class DescentEnv(gym.Env):
@@ -72,7 +78,9 @@ class DescentEnv(gym.Env):
     slower than any finish).
 
     ## Starting State
-    s = 0 (or uniform along the road with ``random_start``), n = n0, χ = 0, v = v0.
+    s = 0 (or uniform along the road with ``random_start``), n = n0, χ = 0, v = v0. With
+    ``mu_range``, ``mass_range_kg``, ``cda_range_m2``, ``power_range_w`` the rider is drawn
+    anew each episode (``info["rider"]``); the envelope's table covers μ 0.2-1.4.
 
     ## Episode End
     Terminated: the finish line (s = L), a crash (the rider leaves the road, less the
@@ -98,7 +106,8 @@ class DescentEnv(gym.Env):
             kwargs["preview_m"] = tuple(float(d) for d in kwargs["preview_m"])
         self.config = cfg = replace(EnvConfig(), **kwargs)
         self.road: Road = load_road(cfg.road)
-        self.envelope = Envelope.for_rider(cfg.rider)
+        self._base_envelope = Envelope.for_rider(cfg.rider)
+        self.envelope = self._base_envelope
         self._check(cfg)
         self.preview = np.asarray(cfg.preview_m, dtype=float)
         n_obs = 8 + 5 * len(self.preview)
@@ -125,6 +134,8 @@ class DescentEnv(gym.Env):
             )
         if not (cfg.v0_mps > cfg.stall_mps):
             raise ValueError(f"DescentEnv: v0_mps must exceed stall_mps, got {cfg.v0_mps}")
+        if cfg.mu_range is not None and not (0.2 <= min(cfg.mu_range) <= max(cfg.mu_range) <= 1.4):
+            raise ValueError(f"DescentEnv: mu_range {cfg.mu_range} must lie within the table's [0.2, 1.4]")
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -134,7 +145,19 @@ class DescentEnv(gym.Env):
         self._s = s0
         self._state = np.array([cfg.n0_m, 0.0, cfg.v0_mps, 0.0])
         self._steps = 0
-        return self._observation(), {"s_m": s0, "t_s": 0.0}
+        draws = {
+            field: float(self.np_random.uniform(*rng))
+            for field, rng in (
+                ("mu", cfg.mu_range),
+                ("mass_kg", cfg.mass_range_kg),
+                ("cda_m2", cfg.cda_range_m2),
+                ("max_power_w", cfg.power_range_w),
+            )  # fmt: skip
+            if rng is not None
+        }
+        if draws:
+            self.envelope = self._base_envelope.with_rider(replace(cfg.rider, **draws))
+        return self._observation(), {"s_m": s0, "t_s": 0.0, "rider": self.envelope.rider.as_dict()}
 
     def step(self, action):
         a = np.asarray(action, dtype=float).reshape(2)
@@ -196,6 +219,8 @@ class DescentEnv(gym.Env):
         loads = Loads.on_road(max(v, 0.1), pitch, bank, chi, n, ox, oy, oz)
         reach = self.envelope.radius(np.array([-np.pi / 2, np.pi / 2, 0.0, np.pi]), loads, cfg.gg_margin_mps2)
         ahead = (r.sample(s + self.preview, _AHEAD) * _AHEAD_SCALE).T.ravel()
+        if cfg.preview_noise > 0:
+            ahead = ahead + self.np_random.normal(0.0, cfg.preview_noise, ahead.shape)
         head = [
             (2 * n - (wl - wr)) / (wl + wr),
             chi / (np.pi / 2),

@@ -150,3 +150,20 @@ def test_replaying_the_optimum_finishes_within_one_percent(envelopes) -> None:
     assert result["time_s"] == pytest.approx(planned.time_s, rel=2e-3)
     # the optimum is a true bound: no replay beats it by more than the integration error
     assert result["time_s"] > bare.time_s * (1 - 1e-3)
+
+
+def test_domain_randomisation_and_preview_noise(envelopes) -> None:
+    env = make(mu_range=(0.5, 0.9), mass_range_kg=(60.0, 90.0), preview_noise=0.05)
+    riders = [env.reset(seed=k)[1]["rider"] for k in range(5)]
+    mus = [r["mu"] for r in riders]
+    assert len(set(mus)) == 5 and all(0.5 <= m <= 0.9 for m in mus)
+    assert env.reset(seed=2)[1]["rider"] == riders[2]  # seeded
+    # lower grip, smaller envelope: the same hard lateral request is clipped harder
+    low = make(mu_range=(0.5, 0.5))
+    high = make(mu_range=(0.9, 0.9))
+    for e in (low, high):
+        e.reset(seed=0)
+    a = np.array([0.0, 1.0], dtype=np.float32)
+    assert low.step(a)[4]["applied_mps2"][1] < high.step(a)[4]["applied_mps2"][1]
+    with pytest.raises(ValueError, match="mu_range"):
+        make(mu_range=(0.1, 0.9))
