@@ -2,7 +2,8 @@
 
     python benchmarks/bench_env.py [--steps 20000]
 
-Target (issue 5): >= 20,000 scalar steps/s. The vector env is not built yet.
+Targets (issue 5): >= 20,000 scalar steps/s; the native vector env at N = 1,024 >= 1e6
+rider-steps/s.
 """
 
 from __future__ import annotations
@@ -36,9 +37,18 @@ def main() -> None:
     a = np.array([0.05, 0.0], dtype=np.float32)
     d_rate = steps_per_s(descent, args.steps, lambda: a)
     c_rate = steps_per_s(cart, args.steps, lambda: 0)
+    vec = gym.make_vec("descent_env/Descent-v0", num_envs=1024, vectorization_mode="vector_entry_point")
+    vec.reset(seed=0)
+    acts = np.tile(a, (1024, 1))
+    t0 = time.perf_counter()
+    n_vec = max(args.steps // 200, 20)
+    for _ in range(n_vec):
+        vec.step(acts)
+    v_rate = 1024 * n_vec / (time.perf_counter() - t0)
     print(json.dumps({
         "descent_steps_per_s": round(d_rate), "cartpole_steps_per_s": round(c_rate),
         "ratio_to_cartpole": round(d_rate / c_rate, 4), "target_steps_per_s": 20_000,
+        "vector_1024_rider_steps_per_s": round(v_rate), "vector_target": 1_000_000,
     }, indent=2))  # fmt: skip
 
 

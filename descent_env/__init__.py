@@ -8,7 +8,11 @@ from gymnasium.envs.registration import register as _register
 
 from descent_env.roads import BUNDLED as _BUNDLED
 
-_register(id="descent_env/Descent-v0", entry_point="descent_env.env:DescentEnv")
+_register(
+    id="descent_env/Descent-v0",
+    entry_point="descent_env.env:DescentEnv",
+    vector_entry_point="descent_env.env:DescentVectorEnv",
+)
 for _name in _BUNDLED:
     _register(
         id=f"descent_env/Descent-{_name}-v0", entry_point="descent_env.env:DescentEnv", kwargs={"road": _name}

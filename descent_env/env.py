@@ -160,90 +160,180 @@ class DescentEnv(gym.Env):
         return self._observation(), {"s_m": s0, "t_s": 0.0, "rider": self.envelope.rider.as_dict()}
 
     def step(self, action):
-        a = np.asarray(action, dtype=float).reshape(2)
+        a = np.asarray(action, dtype=float).reshape(1, 2)
         if not np.isfinite(a).all():
-            raise ValueError(f"DescentEnv.step: action must be finite, got {a.tolist()}")
-        a = np.clip(a, -1.0, 1.0)
-        cfg, road = self.config, self.road
-        n, chi, v, t = self._state
-        ax_req, ay_req = a[0] * cfg.ax_scale_mps2, a[1] * cfg.ay_scale_mps2
-        loads = self._loads(self._s, n, chi, v)
-        ax, ay, clipped = self.envelope.clip(ax_req, ay_req, loads, cfg.gg_margin_mps2)
-        ax, ay = float(ax), float(ay)
-        usage = float(self.envelope.usage(ax, ay, loads, cfg.gg_margin_mps2))
-        ds = min(cfg.ds_m, road.length_m - self._s)
-        y = rk4(self._state, self._s, ds, cfg.substeps, ax, ay, road)
-        s_new = self._s + ds
+            raise ValueError(f"DescentEnv.step: action must be finite, got {a.ravel().tolist()}")
+        out = advance(
+            self.road, self.envelope, self.config, np.array([self._s]), self._state[None, :], a, None
+        )
+        self._state, self._s = out["y"][0], float(out["s"][0])
         self._steps += 1
-        dt = float(y[3] - t)
-        n, chi, v = y[0], y[1], y[2]
-        wl, wr = road.sample(s_new, ("width_left_m", "width_right_m")) - cfg.lateral_margin_m
-        crashed = bool(not np.isfinite(y).all() or n > wl or n < -wr or abs(chi) >= np.deg2rad(85))
-        stalled = bool(not crashed and v < cfg.stall_mps)
-        finished = bool(not (crashed or stalled) and s_new >= road.length_m - 1e-9)
-        penalty = (road.length_m - s_new) / cfg.slow_reference_mps if (crashed or stalled) else 0.0
-        if crashed or stalled:
-            dt = max(dt, 0.0) if np.isfinite(dt) else 0.0
-            y = np.where(np.isfinite(y), y, self._state)
-        self._state, self._s = y, s_new
-        reward = -dt - penalty
-        terminated = crashed or stalled or finished
+        terminated = bool(out["crashed"][0] or out["stalled"][0] or out["finished"][0])
         truncated = bool(not terminated and self._steps >= self.max_steps)
         info = {
-            "requested_mps2": (ax_req, ay_req),
-            "applied_mps2": (ax, ay),
-            "clipped": bool(clipped),
-            "usage": usage,
-            "t_s": float(y[3]),
-            "s_m": s_new,
-            "n_m": float(y[0]),
-            "v_mps": float(y[2]),
-            "reward_time": -dt,
-            "reward_penalty": -penalty,
-            "finished": finished,
-            "crashed": crashed,
-            "stalled": stalled,
+            k: (v[0].item() if v.ndim == 1 else tuple(v[0].tolist()))
+            for k, v in out.items()
+            if k not in ("y", "s")
         }
-        return self._observation(), float(reward), terminated, truncated, info
+        info.update(
+            t_s=float(self._state[3]), s_m=self._s, n_m=float(self._state[0]), v_mps=float(self._state[2])
+        )
+        return self._observation(), float(out["reward"][0]), terminated, truncated, info
 
     # ------------------------------------------------------------------ helpers
-    def _loads(self, s: float, n: float, chi: float, v: float) -> Loads:
-        pitch, bank, ox, oy, oz, _, _ = self.road.sample(s, _HERE)
-        return Loads.on_road(v, pitch, bank, chi, n, ox, oy, oz)
-
     def _observation(self) -> np.ndarray:
-        r, cfg = self.road, self.config
-        n, chi, v, _ = self._state
-        s = self._s
-        pitch, bank, ox, oy, oz, wl, wr = r.sample(s, _HERE)
-        loads = Loads.on_road(max(v, 0.1), pitch, bank, chi, n, ox, oy, oz)
-        reach = self.envelope.radius(np.array([-np.pi / 2, np.pi / 2, 0.0, np.pi]), loads, cfg.gg_margin_mps2)
-        ahead = (r.sample(s + self.preview, _AHEAD) * _AHEAD_SCALE).T.ravel()
-        if cfg.preview_noise > 0:
-            ahead = ahead + self.np_random.normal(0.0, cfg.preview_noise, ahead.shape)
-        head = [
-            (2 * n - (wl - wr)) / (wl + wr),
-            chi / (np.pi / 2),
-            v / 20.0,
-            *(reach / GRAVITY_MPS2),
-            s / r.length_m,
-        ]
-        obs = np.concatenate([np.asarray(head, dtype=float), ahead])
-        return np.clip(np.nan_to_num(obs), -OBS_BOUND, OBS_BOUND).astype(np.float32)
+        return observe(self.road, self.envelope, self.config, self.preview, np.array([self._s]),
+                       self._state[None, :], None, self.np_random)[0]  # fmt: skip
 
 
-def rk4(y: np.ndarray, s: float, ds: float, substeps: int, ax: float, ay: float, road: Road) -> np.ndarray:
-    """Integrate d(n, χ, v, t)/ds over [s, s + ds] with RK4, controls held."""
+class DescentVectorEnv(gym.vector.VectorEnv):
+    """N riders on the same road, stepped together in numpy: the same array core as
+    :class:`DescentEnv` (``advance``, ``observe``), so each sub-env equals a DescentEnv
+    seeded with ``seed + i``. Autoreset mode NEXT_STEP (Gymnasium's default): the step after
+    an episode ends resets that rider, returns its first observation with reward 0, and
+    ignores its action. Randomised μ is per rider; mass, C_dA and power ranges are not
+    supported here yet."""
 
-    def f(si: float, yi: np.ndarray) -> np.ndarray:
-        return np.array(dyn.state_derivatives(yi[0], yi[1], yi[2], ax, ay, road.sample(si, ("omega_z",))[0]))
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    h = ds / substeps
+    def __init__(self, num_envs: int = 8, **kwargs: Any) -> None:
+        self.single = DescentEnv(**kwargs)
+        cfg = self.single.config
+        if any(r is not None for r in (cfg.mass_range_kg, cfg.cda_range_m2, cfg.power_range_w)):
+            raise ValueError(
+                "DescentVectorEnv: only mu_range is randomised per rider; use DescentEnv for the others"
+            )
+        self.num_envs = int(num_envs)
+        self.config, self.road, self.envelope = cfg, self.single.road, self.single.envelope
+        self.single_observation_space = self.single.observation_space
+        self.single_action_space = self.single.action_space
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
+        self._rngs = [np.random.default_rng() for _ in range(self.num_envs)]
+        self._s = np.zeros(self.num_envs)
+        self._y = np.zeros((self.num_envs, 4))
+        self._mu = np.full(self.num_envs, cfg.rider.mu)
+        self._steps = np.zeros(self.num_envs, dtype=int)
+        self._done = np.zeros(self.num_envs, dtype=bool)
+
+    def _reset_one(self, i: int) -> None:
+        cfg, rng = self.config, self._rngs[i]
+        self._s[i] = float(rng.uniform(0, 0.8 * self.road.length_m)) if cfg.random_start else 0.0
+        self._y[i] = (cfg.n0_m, 0.0, cfg.v0_mps, 0.0)
+        self._steps[i] = 0
+        if cfg.mu_range is not None:
+            self._mu[i] = float(rng.uniform(*cfg.mu_range))
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        if seed is not None:
+            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
+            self._rngs = [gym.utils.seeding.np_random(sd)[0] for sd in seeds]
+        for i in range(self.num_envs):
+            self._reset_one(i)
+        self._done[:] = False
+        return self._obs(), {"s_m": self._s.copy(), "mu": self._mu.copy()}
+
+    def step(self, actions):
+        a = np.asarray(actions, dtype=float).reshape(self.num_envs, 2)
+        if not np.isfinite(a[~self._done]).all():
+            raise ValueError("DescentVectorEnv.step: actions must be finite")
+        a = np.where(self._done[:, None], 0.0, a)
+        live = ~self._done
+        for i in np.flatnonzero(self._done):  # NEXT_STEP autoreset: these only reset now
+            self._reset_one(i)
+        out = advance(self.road, self.envelope, self.config, self._s, self._y, a, self._mu)
+        self._y = np.where(live[:, None], out["y"], self._y)
+        self._s = np.where(live, out["s"], self._s)
+        self._steps += live
+        terminated = live & (out["crashed"] | out["stalled"] | out["finished"])
+        truncated = live & ~terminated & (self._steps >= self.single.max_steps)
+        reward = np.where(live, out["reward"], 0.0)
+        self._done = terminated | truncated
+        info = {k: out[k] for k in ("finished", "crashed", "stalled", "clipped", "usage")}
+        info.update(t_s=self._y[:, 3].copy(), s_m=self._s.copy(), v_mps=self._y[:, 2].copy())
+        return self._obs(), reward, terminated, truncated, info
+
+    def _obs(self) -> np.ndarray:
+        mu = self._mu if self.config.mu_range is not None else None
+        rng = self._rngs[0] if self.config.preview_noise > 0 else None
+        return observe(self.road, self.envelope, self.config, self.single.preview, self._s, self._y, mu, rng)
+
+
+# ---------------------------------------------------------------------- the array core
+# Shared by DescentEnv (one rider) and DescentVectorEnv (N riders): one copy of the step.
+
+
+def road_loads(road: Road, s, n, chi, v) -> Loads:
+    """The road's loads at (s, n, χ, v) (scalars or arrays)."""
+    pitch, bank, ox, oy, oz, _, _ = np.moveaxis(road.sample(s, _HERE), -1, 0)
+    return Loads.on_road(v, pitch, bank, chi, n, ox, oy, oz)
+
+
+def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np.ndarray, actions: np.ndarray,
+            mu: np.ndarray | None) -> dict[str, np.ndarray]:  # fmt: skip
+    """One step of N riders at arc lengths s (N,) in states y (N, 4) = (n, χ, v, t) under
+    actions (N, 2) in [-1, 1]: clip onto the envelope, RK4 over Δs, rewards, ends."""
+    a = np.clip(actions, -1.0, 1.0)
+    ax_req, ay_req = a[:, 0] * cfg.ax_scale_mps2, a[:, 1] * cfg.ay_scale_mps2
+    loads = road_loads(road, s, y[:, 0], y[:, 1], y[:, 2])
+    ax, ay, clipped = envelope.clip(ax_req, ay_req, loads, cfg.gg_margin_mps2, mu)
+    usage = envelope.usage(ax, ay, loads, cfg.gg_margin_mps2, mu)
+    ds = np.minimum(cfg.ds_m, road.length_m - s)
+    with np.errstate(all="ignore"):
+        y_new = rk4(y, s, ds, cfg.substeps, ax, ay, road)
+    s_new = s + ds
+    wl, wr = np.moveaxis(road.sample(s_new, ("width_left_m", "width_right_m")), -1, 0) - cfg.lateral_margin_m
+    finite = np.isfinite(y_new).all(axis=1)
+    n, chi, v = y_new[:, 0], y_new[:, 1], y_new[:, 2]
+    with np.errstate(invalid="ignore"):
+        crashed = ~finite | (n > wl) | (n < -wr) | (np.abs(chi) >= np.deg2rad(85))
+        stalled = ~crashed & (v < cfg.stall_mps)
+    finished = ~(crashed | stalled) & (s_new >= road.length_m - 1e-9)
+    ended_early = crashed | stalled
+    y_new = np.where(finite[:, None], y_new, y)
+    dt = np.maximum(y_new[:, 3] - y[:, 3], 0.0)
+    penalty = np.where(ended_early, (road.length_m - s_new) / cfg.slow_reference_mps, 0.0)
+    return {
+        "y": y_new, "s": s_new, "reward": -dt - penalty,
+        "requested_mps2": np.stack([ax_req, ay_req], axis=1), "applied_mps2": np.stack([ax, ay], axis=1),
+        "clipped": clipped, "usage": usage, "reward_time": -dt, "reward_penalty": -penalty,
+        "finished": finished, "crashed": crashed, "stalled": stalled,
+    }  # fmt: skip
+
+
+def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray, s: np.ndarray, y: np.ndarray,
+            mu: np.ndarray | None, rng: np.random.Generator | None) -> np.ndarray:  # fmt: skip
+    """Observations (N, 8 + 5 P) of N riders (see the env card)."""
+    n, chi, v = y[:, 0], y[:, 1], y[:, 2]
+    pitch, bank, ox, oy, oz, wl, wr = np.moveaxis(road.sample(s, _HERE), -1, 0)
+    loads = Loads.on_road(np.maximum(v, 0.1), pitch, bank, chi, n, ox, oy, oz)
+    alphas = np.array([-np.pi / 2, np.pi / 2, 0.0, np.pi])
+    m = None if mu is None else mu[:, None]
+    loads4 = Loads(*(np.asarray(getattr(loads, k))[:, None] for k in ("v_mps", "g_x", "g_y", "g_z", "a_z")))
+    reach = envelope.radius(alphas[None, :], loads4, cfg.gg_margin_mps2, m)
+    ahead = road.sample(s[:, None] + preview[None, :], _AHEAD) * _AHEAD_SCALE  # (N, P, 5)
+    ahead = np.swapaxes(ahead, 1, 2).reshape(len(s), -1)
+    if cfg.preview_noise > 0 and rng is not None:
+        ahead = ahead + rng.normal(0.0, cfg.preview_noise, ahead.shape)
+    lateral = (2 * n - (wl - wr)) / (wl + wr)
+    head = np.column_stack([lateral, chi / (np.pi / 2), v / 20.0, reach / GRAVITY_MPS2, s / road.length_m])
+    obs = np.concatenate([head, ahead], axis=1)
+    return np.clip(np.nan_to_num(obs), -OBS_BOUND, OBS_BOUND).astype(np.float32)
+
+
+def rk4(y: np.ndarray, s: np.ndarray, ds: np.ndarray, substeps: int, ax, ay, road: Road) -> np.ndarray:
+    """Integrate d(n, χ, v, t)/ds of N riders (y: (N, 4)) over [s, s + ds], controls held."""
+
+    def f(si: np.ndarray, yi: np.ndarray) -> np.ndarray:
+        oz = road.sample(si, ("omega_z",))[..., 0]
+        return np.stack(dyn.state_derivatives(yi[:, 0], yi[:, 1], yi[:, 2], ax, ay, oz), axis=1)
+
+    h = (ds / substeps)[:, None]
     for k in range(substeps):
-        si = s + k * h
+        si = s + k * h[:, 0]
         k1 = f(si, y)
-        k2 = f(si + h / 2, y + h / 2 * k1)
-        k3 = f(si + h / 2, y + h / 2 * k2)
-        k4 = f(si + h, y + h * k3)
+        k2 = f(si + h[:, 0] / 2, y + h / 2 * k1)
+        k3 = f(si + h[:, 0] / 2, y + h / 2 * k2)
+        k4 = f(si + h[:, 0], y + h * k3)
         y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return y

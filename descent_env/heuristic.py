@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from descent_env.env import DescentEnv
+from descent_env.env import DescentEnv, road_loads
 from descent_env.params import GRAVITY_MPS2
 
 
@@ -39,7 +39,7 @@ class CenterlineController:
         # ask only for the a_x the envelope allows beside this a_y (80 % of it), so that the
         # clip never has to trade the lateral acceleration away
         cfg = env.config
-        loads = env._loads(s, n, chi, v)
+        loads = road_loads(env.road, s, n, chi, v)
         cx, cy = (float(c) for c in env.envelope.center_accel(loads))
         up, down = (
             float(r)

@@ -167,3 +167,26 @@ def test_domain_randomisation_and_preview_noise(envelopes) -> None:
     assert low.step(a)[4]["applied_mps2"][1] < high.step(a)[4]["applied_mps2"][1]
     with pytest.raises(ValueError, match="mu_range"):
         make(mu_range=(0.1, 0.9))
+
+
+def test_native_vector_env_equals_sync_vector_env(envelopes) -> None:
+    kwargs = {"random_start": True, "mu_range": (0.6, 0.9)}
+    sync = gym.make_vec("descent_env/Descent-v0", num_envs=4, vectorization_mode="sync", **kwargs)
+    native = gym.make_vec(
+        "descent_env/Descent-v0", num_envs=4, vectorization_mode="vector_entry_point", **kwargs
+    )
+    o1, _ = sync.reset(seed=5)
+    o2, _ = native.reset(seed=5)
+    np.testing.assert_allclose(o1, o2, rtol=1e-6, atol=1e-6)
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(120):
+        a = rng.uniform(-1, 1, (4, 2)).astype(np.float32)  # wild: episodes end and autoreset
+        r1 = sync.step(a)
+        r2 = native.step(a)
+        np.testing.assert_allclose(r1[0], r2[0], rtol=1e-6, atol=1e-5)
+        np.testing.assert_allclose(r1[1], r2[1], rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(r1[2], r2[2])
+        np.testing.assert_array_equal(r1[3], r2[3])
+        ends += int(r1[2].sum() + r1[3].sum())
+    assert ends >= 4  # the autoreset path was exercised
