@@ -91,15 +91,24 @@ class DescentEnv(gym.Env):
     ``gym.make("descent_env/Descent-v0", road=..., rider=..., ...)`` with the fields of
     :class:`EnvConfig` as keyword arguments (``rider`` a ``RiderBike`` or a preset name).
 
+    ## Rendering
+    ``render_mode="rgb_array"``: ``render()`` returns a 640x480 RGB plan view (road edges,
+    the rider and its trail, speed and time); ``"human"`` draws it in a matplotlib window.
+
     ## Version History
     v0: first release.
     """
 
-    metadata = {"render_modes": [], "render_fps": 10}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
-        if render_mode is not None:
-            raise ValueError(f"DescentEnv: render_mode {render_mode!r} is not supported yet")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"DescentEnv: render_mode {render_mode!r}; choose from {self.metadata['render_modes']}"
+            )
+        self.render_mode = render_mode
+        self._view = None
+        self._trail: list[np.ndarray] = []
         if isinstance(kwargs.get("rider"), str):
             kwargs["rider"] = preset(kwargs["rider"])
         if "preview_m" in kwargs:
@@ -157,6 +166,9 @@ class DescentEnv(gym.Env):
         }
         if draws:
             self.envelope = self._base_envelope.with_rider(replace(cfg.rider, **draws))
+        self._trail = [self.road.world(s0, cfg.n0_m)[:2]]
+        if self.render_mode == "human":
+            self.render()
         return self._observation(), {"s_m": s0, "t_s": 0.0, "rider": self.envelope.rider.as_dict()}
 
     def step(self, action):
@@ -178,7 +190,27 @@ class DescentEnv(gym.Env):
         info.update(
             t_s=float(self._state[3]), s_m=self._s, n_m=float(self._state[0]), v_mps=float(self._state[2])
         )
+        if self.render_mode is not None:
+            self._trail.append(self.road.world(self._s, self._state[0])[:2])
+            if self.render_mode == "human":
+                self.render()
         return self._observation(), float(out["reward"][0]), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """``rgb_array``: an (H, W, 3) uint8 plan view; ``human``: draws it in a window."""
+        if self.render_mode is None:
+            return None
+        if self._view is None:
+            from descent_env.render import EnvView
+
+            self._view = EnvView(self.road, human=self.render_mode == "human")
+        trail = np.array(self._trail) if self._trail else self.road.world(self._s, self._state[0])[None, :2]
+        return self._view.draw(trail, float(self._state[2]), float(self._state[3]))
+
+    def close(self) -> None:
+        if self._view is not None:
+            self._view.close()
+            self._view = None
 
     # ------------------------------------------------------------------ helpers
     def _observation(self) -> np.ndarray:

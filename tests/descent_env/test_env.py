@@ -190,3 +190,18 @@ def test_native_vector_env_equals_sync_vector_env(envelopes) -> None:
         np.testing.assert_array_equal(r1[3], r2[3])
         ends += int(r1[2].sum() + r1[3].sum())
     assert ends >= 4  # the autoreset path was exercised
+
+
+def test_rgb_array_render(envelopes) -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    env = make(render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    assert first.shape == (480, 640, 3) and first.dtype == np.uint8
+    for _ in range(30):
+        env.step(np.array([0.3, 0.0], dtype=np.float32))
+    later = env.render()
+    assert (later != first).any()  # the rider moved, the gauge changed
+    env.close()
+    check_env(make(render_mode="rgb_array").unwrapped)
