@@ -117,7 +117,7 @@ class EnvView:
         left, right = road_edges(road)
         self.ax.plot(left[:, 0], left[:, 1], "k-", lw=0.6)
         self.ax.plot(right[:, 0], right[:, 1], "k-", lw=0.6)
-        self.ax.set_aspect("equal", adjustable="datalim")
+        self.ax.set_aspect("equal", adjustable="box")
         (self.trail,) = self.ax.plot([], [], "-", color="tab:blue", lw=1.2)
         (self.rider,) = self.ax.plot([], [], "o", color="tab:red", ms=6)
         self.gauge = self.ax.text(0.02, 0.95, "", transform=self.ax.transAxes, fontsize=11, va="top",
