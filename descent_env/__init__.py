@@ -17,3 +17,8 @@ for _name in _BUNDLED:
     _register(
         id=f"descent_env/Descent-{_name}-v0", entry_point="descent_env.env:DescentEnv", kwargs={"road": _name}
     )
+_register(
+    id="descent_env/Descent-procedural-v0",
+    entry_point="descent_env.env:DescentEnv",
+    kwargs={"procedural": True},
+)

@@ -13,6 +13,7 @@ from descent_env.envelope import Envelope
 from descent_env.loads import Loads
 from descent_env.params import GRAVITY_MPS2, RiderBike, preset
 from descent_env.road import Road
+from descent_env.road_synthetic import procedural_road
 from descent_env.roads import load_road
 
 OBS_BOUND = 10.0
@@ -46,6 +47,8 @@ class EnvConfig:
     cda_range_m2: tuple[float, float] | None = None
     power_range_w: tuple[float, float] | None = None
     preview_noise: float = 0.0  # std of Gaussian noise on the (scaled) preview, noisy road data
+    procedural: bool = False  # a new random road (road_synthetic.procedural_road) every episode
+    procedural_length_m: float = 1500.0
 
 
 class DescentEnv(gym.Env):
@@ -76,6 +79,9 @@ class DescentEnv(gym.Env):
     −Δt (s) per step, so an episode's return is minus its time. Ending early never pays:
     a crash or a stall adds −(distance still to go) / ``slow_reference_mps`` (2 m/s, far
     slower than any finish).
+
+    ``procedural=True`` draws a new random descent (``procedural_road``) every episode from
+    the env's seeded generator (the id ``descent_env/Descent-procedural-v0``).
 
     ## Starting State
     s = 0 (or uniform along the road with ``random_start``), n = n0, χ = 0, v = v0. With
@@ -114,7 +120,9 @@ class DescentEnv(gym.Env):
         if "preview_m" in kwargs:
             kwargs["preview_m"] = tuple(float(d) for d in kwargs["preview_m"])
         self.config = cfg = replace(EnvConfig(), **kwargs)
-        self.road: Road = load_road(cfg.road)
+        self.road: Road = (
+            procedural_road(0, cfg.procedural_length_m) if cfg.procedural else load_road(cfg.road)
+        )
         self._base_envelope = Envelope.for_rider(cfg.rider)
         self.envelope = self._base_envelope
         self._check(cfg)
@@ -150,6 +158,9 @@ class DescentEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         cfg = self.config
+        if cfg.procedural:
+            self.road = procedural_road(int(self.np_random.integers(2**31)), cfg.procedural_length_m)
+            self.max_steps = cfg.max_steps or int(4 * self.road.length_m / cfg.ds_m) + 10
         s0 = float(self.np_random.uniform(0, 0.8 * self.road.length_m)) if cfg.random_start else 0.0
         self._s = s0
         self._state = np.array([cfg.n0_m, 0.0, cfg.v0_mps, 0.0])
@@ -231,6 +242,8 @@ class DescentVectorEnv(gym.vector.VectorEnv):
     def __init__(self, num_envs: int = 8, **kwargs: Any) -> None:
         self.single = DescentEnv(**kwargs)
         cfg = self.single.config
+        if cfg.procedural:
+            raise ValueError("DescentVectorEnv: all riders share one road; procedural roads need DescentEnv")
         if any(r is not None for r in (cfg.mass_range_kg, cfg.cda_range_m2, cfg.power_range_w)):
             raise ValueError(
                 "DescentVectorEnv: only mu_range is randomised per rider; use DescentEnv for the others"

@@ -205,3 +205,25 @@ def test_rgb_array_render(envelopes) -> None:
     assert (later != first).any()  # the rider moved, the gauge changed
     env.close()
     check_env(make(render_mode="rgb_array").unwrapped)
+
+
+def test_procedural_roads_are_seeded_and_plausible(envelopes) -> None:
+    from descent_env.road_synthetic import procedural_road
+
+    env = gym.make("descent_env/Descent-procedural-v0").unwrapped
+    env.reset(seed=1)
+    a = env.road
+    env.reset(seed=2)
+    b = env.road
+    env.reset(seed=1)
+    assert env.road.name == a.name != b.name
+    np.testing.assert_array_equal(env.road.omega_z, a.omega_z)
+    for seed in range(5):
+        road = procedural_road(seed)
+        assert 1500 <= road.length_m < 2100
+        assert 0.03 <= road.mean_grade <= 0.09
+        assert road.min_radius_m >= 15.0 * 0.99
+    from descent_env.env import DescentVectorEnv
+
+    with pytest.raises(ValueError, match="procedural"):
+        DescentVectorEnv(num_envs=2, procedural=True)
