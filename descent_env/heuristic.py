@@ -10,11 +10,12 @@ from descent_env.params import GRAVITY_MPS2
 
 class CenterlineController:
     """Speed target from the curvature ahead (lateral at ``grip_share`` of μg, braking at
-    ``brake_mps2``) and a lateral law that steers back to the centerline:
+    ``brake_mps2``), tracked with the target's own deceleration plus k_v (v* − v), and a
+    lateral law that steers back to the centerline:
     a_y = v² (Ω_z + k_χ (χ_d − χ)), χ_d = −k_n n (from dχ/ds ≈ a_y/v² − Ω_z, dn/ds ≈ χ)."""
 
     def __init__(self, env: DescentEnv, grip_share: float = 0.6, brake_mps2: float = 2.5,
-                 k_n: float = 0.15, k_chi: float = 0.6, k_v: float = 1.0) -> None:  # fmt: skip
+                 k_n: float = 0.15, k_chi: float = 0.6, k_v: float = 2.0) -> None:  # fmt: skip
         self.env = env
         road = env.road
         mu_g = env.config.rider.mu * GRAVITY_MPS2
@@ -34,6 +35,8 @@ class CenterlineController:
         s = env._s
         oz = env.road.interp(s, "omega_z")
         target = float(np.interp(s, env.road.s_m, self.v_target))
+        ahead = float(np.interp(s + env.config.ds_m, env.road.s_m, self.v_target))
+        feedforward = (ahead**2 - target**2) / (2 * env.config.ds_m)  # the target's own deceleration
         chi_d = -self.k_n * n
         ay = v**2 * (oz + self.k_chi * (chi_d - chi))
         # ask only for the a_x the envelope allows beside this a_y (80 % of it), so that the
@@ -45,7 +48,7 @@ class CenterlineController:
             float(r)
             for r in env.envelope.radius(np.array([np.pi / 2, -np.pi / 2]), loads, cfg.gg_margin_mps2)
         )
-        ax = float(np.clip(self.k_v * (target - v), cx - 0.8 * down, cx + 0.8 * up))
+        ax = float(np.clip(feedforward + self.k_v * (target - v), cx - 0.8 * down, cx + 0.8 * up))
         return np.array(
             [np.clip(ax / cfg.ax_scale_mps2, -1, 1), np.clip(ay / cfg.ay_scale_mps2, -1, 1)], dtype=np.float32
         )

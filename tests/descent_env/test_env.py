@@ -119,7 +119,7 @@ def test_bad_configuration(envelopes, kwargs, match) -> None:
         gym.make("descent_env/Descent-nowhere-v0")
 
 
-@pytest.mark.parametrize("road", ["l218-like", "redebus"])
+@pytest.mark.parametrize("road", ["l218-like", "redebus", "sa-calobra", "arcalis"])
 def test_heuristic_finishes(envelopes, road: str) -> None:
     env = gym.make(f"descent_env/Descent-{road}-v0").unwrapped
     result = run_episode(env, CenterlineController(env), seed=0)
