@@ -321,8 +321,7 @@ def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np
     a = np.clip(actions, -1.0, 1.0)
     ax_req, ay_req = a[:, 0] * cfg.ax_scale_mps2, a[:, 1] * cfg.ay_scale_mps2
     loads = road_loads(road, s, y[:, 0], y[:, 1], y[:, 2])
-    ax, ay, clipped = envelope.clip(ax_req, ay_req, loads, cfg.gg_margin_mps2, mu)
-    usage = envelope.usage(ax, ay, loads, cfg.gg_margin_mps2, mu)
+    ax, ay, clipped, usage = envelope.clip_and_usage(ax_req, ay_req, loads, cfg.gg_margin_mps2, mu)
     ds = np.minimum(cfg.ds_m, road.length_m - s)
     with np.errstate(all="ignore"):
         y_new = rk4(y, s, ds, cfg.substeps, ax, ay, road)

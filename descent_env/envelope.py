@@ -225,6 +225,12 @@ class Envelope:
         """Project (a_x, a_y) onto the envelope along the ray from its interior point:
         (a_x, a_y, clipped). Feasible requests come back unchanged. Where the road
         carries no load the only acceleration is the ballistic one (no tyre force)."""
+        return self.clip_and_usage(ax, ay, loads, margin_mps2, mu)[:3]
+
+    def clip_and_usage(
+        self, ax: Any, ay: Any, loads: Loads, margin_mps2: float = 0.0, mu: Any = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`clip`, and the usage of the clipped acceleration (min(gauge, 1))."""
         ax, ay = np.asarray(ax, dtype=float), np.asarray(ay, dtype=float)
         if np.isnan(ax).any() or np.isnan(ay).any():
             raise ValueError("envelope.clip: NaN acceleration requested")
@@ -236,7 +242,7 @@ class Envelope:
         tx_c = np.where(np.isfinite(u), cx + (tx - cx) * scale, 0.0)
         ty_c = np.where(np.isfinite(u), cy + (ty - cy) * scale, 0.0)
         ax_c, ay_c = self._accel(tx_c, ty_c, loads, np.maximum(nu, 0.0))
-        return np.where(clipped, ax_c, ax), np.where(clipped, ay_c, ay), clipped
+        return np.where(clipped, ax_c, ax), np.where(clipped, ay_c, ay), clipped, np.minimum(u, 1.0)
 
     def center_accel(self, loads: Loads) -> tuple[np.ndarray, np.ndarray]:
         """The acceleration of the interior point c, the origin of :meth:`radius`."""

@@ -198,14 +198,15 @@ class Road:
         """Several quantities at once (shape s.shape + (len(names),)): one cell lookup for
         all, the env's per-step path. Heading is not wrapped on closed roads here."""
         i, w = self._locate(s)
-        table = self._stacked(names)
-        w = np.asarray(w)[..., None]
-        return table[i] * (1 - w) + table[i + 1] * w
+        base, slope = np.split(self._stacked(names)[i], 2, axis=-1)  # one gather for both
+        return base + np.asarray(w)[..., None] * slope
 
     def _stacked(self, names: tuple[str, ...]) -> np.ndarray:
+        """Per cell: the quantities at its start and their change over it, side by side."""
         cache = self.__dict__.setdefault("_stacked_cache", {})
         if names not in cache:
-            cache[names] = np.column_stack([getattr(self, k) for k in names])
+            table = np.column_stack([getattr(self, k) for k in names])
+            cache[names] = np.hstack([table[:-1], np.diff(table, axis=0)])
         return cache[names]
 
     def _locate(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
