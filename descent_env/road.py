@@ -85,6 +85,7 @@ class Road:
     source: str = ""
     notes: tuple[str, ...] = ()
     segments: tuple[RoadSegment, ...] = ()
+    origin_deg: tuple[float, float] | None = None  # (lat, lon) of x = y = 0 for geographic data
 
     def __post_init__(self) -> None:
         where = self.source or self.name
@@ -271,6 +272,7 @@ class Road:
             width_left_m=self.width_right_m,
             width_right_m=self.width_left_m,
             notes=(*self.notes, "mirrored"),
+            origin_deg=None,
         )
 
     def summary(self) -> dict[str, object]:

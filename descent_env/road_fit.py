@@ -82,8 +82,10 @@ def fit_ribbon(
     spacing_m: float = 1.0,
     notes: Sequence[str] = (),
     segments: Sequence[RoadSegment] = (),
+    origin_deg: tuple[float, float] | None = None,
 ) -> Road:
-    """Fit a :class:`Road` through centerline points ``xyz`` (n, 3) in metres.
+    """Fit a :class:`Road` through centerline points ``xyz`` (n, 3) in metres
+    (``origin_deg``: the latitude and longitude of x = y = 0, for geographic data).
 
     ``bank_rad``, ``width_left_m`` and ``width_right_m`` are per input point (or scalars
     for widths); they are smoothed with their own wavelengths. The road grid is uniform in
@@ -180,6 +182,7 @@ def fit_ribbon(
         source=source,
         notes=tuple(notes),
         segments=tuple(segments),
+        origin_deg=origin_deg,
     )
 
 

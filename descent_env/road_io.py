@@ -146,6 +146,7 @@ def road_from_track(
         smoothing=smoothing or SMOOTHING[kind],
         spacing_m=spacing_m,
         notes=track.notes,
+        origin_deg=track.origin_deg,
     )
 
 
@@ -169,15 +170,26 @@ def _road_from_points(cols, *, geographic, name, where, width_m, smoothing, spac
 
         lat, lon = _pick(cols, _LAT), _pick(cols, _LON)
         x, y = latlon_to_local(lat, lon, lat[0], lon[0])
+        origin = (float(lat[0]), float(lon[0]))
     else:
         x, y = _need(cols, _X, where, "x_m"), _need(cols, _Y, where, "y_m")
+        origin = None
     z = _pick(cols, _Z)
     if z is None:
         z = next((v for k, v in cols.items() if k.startswith(("z_", "ele", "alt"))), None)
     xyz = np.column_stack([x, y, np.zeros_like(x) if z is None else z])
     w = _half_width(width_m, where)
     return _fit(
-        xyz, None, w, w, name=name, where=where, smoothing=smoothing, spacing_m=spacing_m, closed=closed
+        xyz,
+        None,
+        w,
+        w,
+        name=name,
+        where=where,
+        smoothing=smoothing,
+        spacing_m=spacing_m,
+        closed=closed,
+        origin_deg=origin,
     )
 
 
@@ -214,7 +226,7 @@ def _road_from_bounds(cols, *, name, where, smoothing, spacing_m, closed) -> Roa
     )
 
 
-def _fit(xyz, bank, wl, wr, *, name, where, smoothing, spacing_m, closed) -> Road:
+def _fit(xyz, bank, wl, wr, *, name, where, smoothing, spacing_m, closed, origin_deg=None) -> Road:
     return fit_ribbon(
         xyz,
         name=name,
@@ -225,6 +237,7 @@ def _fit(xyz, bank, wl, wr, *, name, where, smoothing, spacing_m, closed) -> Roa
         width_right_m=wr,
         smoothing=smoothing,
         spacing_m=spacing_m,
+        origin_deg=origin_deg,
     )
 
 
@@ -367,4 +380,5 @@ def road_with_elevation(
         width_right_m=w,
         smoothing=smoothing,
         notes=notes,
+        origin_deg=line.origin_deg,
     )

@@ -1,0 +1,72 @@
+"""Rides on roads: runs found and timed at the gates, on real and synthetic rides."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from descent_env.errors import RoadDataError
+from descent_env.geodesy import WGS84_A_M, WGS84_E2
+from descent_env.ride import find_runs, map_to_road
+from descent_env.road_synthetic import l218_like
+from descent_env.roads import DATA_DIR, load_road
+from descent_env.track import Track, read_gpx
+
+
+def test_redebus_repeated_runs() -> None:
+    road = load_road("redebus")
+    runs = find_runs(map_to_road(road, read_gpx(DATA_DIR / "redebus_repeated_runs.gpx")), 10.0, 210.0)
+    assert len(runs) == 11  # the rider's 11 downhill passes (SOURCES.md)
+    times = np.array([r.time_s for r in runs])
+    assert (times > 16.5).all() and (times < 19.5).all()
+    assert all(b.t_start_s > a.t_end_s for a, b in zip(runs, runs[1:], strict=False))
+
+
+def test_sa_calobra_out_of_order_ride_is_one_descent() -> None:
+    road = load_road("sa-calobra")
+    ride = read_gpx(DATA_DIR / "sa_calobra_ride.gpx")  # out of time order in the file
+    runs = find_runs(map_to_road(road, ride), 10.0, road.length_m - 10.0)
+    assert len(runs) == 1
+    assert runs[0].time_s == pytest.approx(961, abs=15)  # ~16 min
+
+
+def _to_latlon(x: np.ndarray, y: np.ndarray, lat0: float, lon0: float) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of the local projection (to well under a millimetre over a few hundred m)."""
+    lat = np.deg2rad(lat0)
+    for _ in range(3):
+        mid = 0.5 * (lat + np.deg2rad(lat0))
+        meridian = WGS84_A_M * (1 - WGS84_E2) / (1 - WGS84_E2 * np.sin(mid) ** 2) ** 1.5
+        lat = np.deg2rad(lat0) + y / meridian
+    prime = WGS84_A_M / np.sqrt(1 - WGS84_E2 * np.sin(lat) ** 2)
+    return np.rad2deg(lat), lon0 + np.rad2deg(x / (prime * np.cos(lat)))
+
+
+def test_synthetic_ride_is_timed_back_within_the_sampling_error() -> None:
+    road = load_road("redebus")
+    rng = np.random.default_rng(4)
+    # down at 11 m/s, back up at 3 m/s, twice; 1 Hz fixes with 2 m GPS noise
+    down = np.arange(0.0, road.length_m, 11.0)
+    up = np.arange(road.length_m, 0.0, -3.0)
+    s = np.concatenate([down, up, down, up])
+    t = np.arange(len(s), dtype=float)
+    xy = road.world(s)[:, :2] + rng.normal(0, 2.0, (len(s), 2))
+    lat, lon = _to_latlon(xy[:, 0], xy[:, 1], *road.origin_deg)
+    ride = Track("synthetic", lat, lon, np.zeros_like(lat), t, road.origin_deg)
+    runs = find_runs(map_to_road(road, ride), 10.0, 210.0)
+    assert len(runs) == 2
+    for run in runs:
+        assert run.time_s == pytest.approx(200.0 / 11.0, abs=0.35)  # 2 m noise at 11 m/s
+
+
+def test_bad_rides() -> None:
+    road = load_road("redebus")
+    ride = read_gpx(DATA_DIR / "redebus_repeated_runs.gpx")
+    untimed = Track(
+        ride.source, ride.lat_deg, ride.lon_deg, ride.ele_m, np.full(ride.n_points, np.nan), ride.origin_deg
+    )
+    with pytest.raises(RoadDataError, match="no timestamps"):
+        map_to_road(road, untimed)
+    with pytest.raises(RoadDataError, match="no fix lies within"):
+        map_to_road(load_road("arcalis"), ride)  # a road elsewhere
+    with pytest.raises(RoadDataError, match="no geographic origin"):
+        map_to_road(l218_like(), ride)
