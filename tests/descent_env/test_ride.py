@@ -70,3 +70,18 @@ def test_bad_rides() -> None:
         map_to_road(load_road("arcalis"), ride)  # a road elsewhere
     with pytest.raises(RoadDataError, match="no geographic origin"):
         map_to_road(l218_like(), ride)
+
+
+def test_ride_runs_cli(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from descent_env.cli import main
+
+    gpx = str(DATA_DIR / "redebus_repeated_runs.gpx")
+    assert (
+        main(["ride", "runs", gpx, "--road", "redebus", "--start-m", "10", "--end-m", "210", "--json"]) == 0
+    )
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["runs"]) == 11
+    assert main(["ride", "runs", gpx, "--road", "arcalis"]) == 2
+    assert "no fix lies within" in capsys.readouterr().err
