@@ -93,3 +93,13 @@ def find_runs(mapped: RideOnRoad, start_m: float, end_m: float, max_gap_s: float
             runs.append(Run(armed[0], float(t_end), int(on[armed[1]]), int(on[i + 1])))
             armed = None
     return runs
+
+
+def gate_speed(mapped: RideOnRoad, run: Run, gate_m: float) -> float:
+    """The rider's speed through a gate: Δs/Δt over the on-road fixes on either side."""
+    idx = np.arange(run.first, run.last + 1)
+    idx = idx[np.isfinite(mapped.s_m[idx])]
+    s, t = mapped.s_m[idx], mapped.t_s[idx]
+    k = int(np.argmax(s >= gate_m))
+    a, b = max(k - 1, 0), min(k + 1, len(s) - 1)
+    return float((s[b] - s[a]) / (t[b] - t[a]))

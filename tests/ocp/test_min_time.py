@@ -225,3 +225,26 @@ def test_corner_metrics_and_fixed_final_state(l218_solution, envelopes) -> None:
     assert fixed.converged
     assert fixed.v_mps[-1] == pytest.approx(10.0) and fixed.n_m[-1] == pytest.approx(0.0, abs=1e-9)
     assert fixed.time_s > free.time_s
+
+
+def test_redebus_optimum_beats_every_recorded_run(envelopes) -> None:
+    """Each run's optimum over the 200 m course, entering at the rider's measured speed
+    through the start gate: below the run's time, and below the fastest (17.0 s) by a
+    plausible margin (the thesis: 7 % below the fastest professional)."""
+    from descent_env.ride import find_runs, gate_speed, map_to_road
+    from descent_env.roads import DATA_DIR, load_road
+    from descent_env.track import read_gpx
+
+    road = load_road("redebus")
+    mapped = map_to_road(road, read_gpx(DATA_DIR / "redebus_repeated_runs.gpx"))
+    runs = find_runs(mapped, 10.0, 210.0)
+    gaps = []
+    for run in runs:
+        v0 = gate_speed(mapped, run, 10.0)
+        options = OcpOptions(s_start_m=10.0, s_end_m=210.0, spacing_m=1.0, v0_mps=v0)
+        opt = solve_min_time(road, RiderBike(), options, envelope=envelopes["optimal"])
+        assert opt.converged
+        gaps.append(run.time_s / opt.time_s - 1)
+    fastest = int(np.argmin([r.time_s for r in runs]))
+    assert min(gaps) > 0
+    assert 0.02 < gaps[fastest] < 0.15
