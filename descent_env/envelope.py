@@ -154,6 +154,30 @@ class Envelope:
             self.build_s,
         )
 
+    def rounded(self, degrees: float) -> Envelope:
+        """A conservative copy with the shape's corners rounded over ``degrees``: the
+        radius is eroded (a running minimum) and then averaged over the same window, so it
+        never exceeds the exact one. For the OCP: at the exact shape's corners the spline
+        turns within one 0.125° cell and IPOPT's Hessian there is far from convex."""
+        width = int(round(degrees / np.rad2deg(self.beta_rad[1] - self.beta_rad[0])))
+        if width <= 1:
+            return self
+        from scipy.ndimage import minimum_filter1d, uniform_filter1d
+
+        rho = uniform_filter1d(
+            minimum_filter1d(self.rho_tau, width, axis=1, mode="wrap"), width, axis=1, mode="wrap"
+        )
+        # the spline through the rounded nodes may still overshoot the exact one between
+        # nodes: shrink each μ slice by its largest overshoot on a 16x finer grid
+        fine = np.linspace(-np.pi, np.pi, 16 * len(self.beta_rad), endpoint=False)
+        j, t = _spline_cell(fine, self.beta_rad[1] - self.beta_rad[0], len(self.beta_rad), np)
+        soft = _horner(_periodic_spline_coefficients(self.beta_rad, rho)[:, j], t)
+        rho = rho - np.maximum((soft - _horner(self.coef[:, j], t)).max(axis=1), 0.0)[:, None] - 1e-12
+        return Envelope(
+            self.rider, self.mu_grid, self.beta_rad, self.center_tau, rho,
+            _periodic_spline_coefficients(self.beta_rad, rho), f"{self.key}-rounded{degrees:g}", self.build_s,
+        )  # fmt: skip
+
     # ------------------------------------------------------------------ the shape
     def rho(self, beta: Any, mu: Any = None) -> np.ndarray:
         """Radius of the τ-shape about c in direction β (from +τ_y), at friction μ."""

@@ -47,6 +47,11 @@ class OcpOptions:
     iterations on l218-like from 152 to 39). At the default it lengthens the optimal time
     by 2 ms (0.002 %) there; the reported time is the ride's, from the states, not the
     objective.
+
+    ``corner_rounding_deg``: the OCP uses :meth:`Envelope.rounded`, never larger than the
+    exact envelope (so the exact numpy check still holds); 2° cut IPOPT's iterations from
+    49 to 30 on l218-like (+0.004 % of time) and from 416 to 233 on a hairpin stretch of
+    arcalis. 0 uses the exact table.
     """
 
     nodes: int | None = None
@@ -68,6 +73,7 @@ class OcpOptions:
     fixed_line: tuple[np.ndarray, np.ndarray] | None = None  # (s_m, n_m): optimise speed only
     control_rate_weight: float = 1e-4  # s per (m/s²)² of change between nodes (see docstring)
     grid_s_m: np.ndarray | None = None  # explicit node positions (e.g. a refined mesh)
+    corner_rounding_deg: float = 2.0  # the envelope's corners, rounded conservatively (see docstring)
 
 
 def node_grid(road: Road, options: OcpOptions) -> np.ndarray:
@@ -141,7 +147,7 @@ def solve_min_time(
     warm_start: Solution | None = None,
 ) -> Solution:
     """The minimum-time line, speed and accelerations on ``road`` for ``rider``."""
-    env = (envelope or Envelope.for_rider(rider)).with_rider(rider)
+    env = (envelope or Envelope.for_rider(rider)).with_rider(rider).rounded(options.corner_rounding_deg)
     s = node_grid(road, options)
     check_problem(road, s, options)
     t_start = time.perf_counter()

@@ -184,3 +184,15 @@ def test_non_converged_table_point_is_an_error(monkeypatch) -> None:
     monkeypatch.setattr(gt, "MAX_ITER", 2)
     with pytest.raises(RuntimeError, match="did not converge"):
         gt.solve_shape(RiderBike(), 0.75, np.linspace(-math.pi, math.pi, 16, endpoint=False), (-0.1, 0.0))
+
+
+def test_rounded_envelope_is_never_larger(envelopes) -> None:
+    env = envelopes["front_only"]
+    rounded = env.rounded(2.0)
+    beta = np.linspace(-np.pi, np.pi, 20001)
+    for mu in (0.5, 0.75, 1.2):
+        exact, soft = env.rho(beta, mu), rounded.rho(beta, mu)
+        assert (soft <= exact + 1e-9).all()
+        assert np.median((exact - soft) / exact) < 5e-3  # a slight, conservative shrink
+        assert (exact - soft).max() > 1e-3
+    assert env.rounded(0.0) is env

@@ -92,11 +92,17 @@ def test_wider_road_and_more_grip_are_never_slower(envelopes) -> None:
     assert safe.time_s > base.time_s
 
 
-def test_l218_solution_passes_independent_checks(l218_solution) -> None:
+def test_l218_solution_passes_independent_checks(l218_solution, envelopes) -> None:
     road, sol = l218_solution
     assert sol.converged, sol.status
-    # the envelope at every node, through the numpy query
-    assert sol.usage.max() <= 1 + 1e-6
+    # the exact envelope at every node, through the numpy query (the OCP used a rounded,
+    # never larger one)
+    from ocp.solution import node_loads
+
+    loads = node_loads(road, sol.s_m, sol.n_m, sol.chi_rad, sol.v_mps)
+    exact = envelopes["optimal"].usage(sol.ax_mps2, sol.ay_mps2, loads)
+    assert exact.max() <= 1 + 1e-6
+    assert (exact <= sol.usage + 1e-9).all()
     # the width
     assert (sol.n_m <= road.interp(sol.s_m, "width_left_m") + 1e-6).all()
     assert (sol.n_m >= -road.interp(sol.s_m, "width_right_m") - 1e-6).all()
