@@ -159,7 +159,8 @@ class Envelope:
         radius is eroded (a running minimum) and then averaged over the same window, so it
         never exceeds the exact one. For the OCP: at the exact shape's corners the spline
         turns within one 0.125° cell and IPOPT's Hessian there is far from convex."""
-        width = int(round(degrees / np.rad2deg(self.beta_rad[1] - self.beta_rad[0])))
+        # an odd window, centred on each node, keeps left and right turns symmetric
+        width = 2 * int(round(0.5 * degrees / np.rad2deg(self.beta_rad[1] - self.beta_rad[0]))) + 1
         if width <= 1:
             return self
         from scipy.ndimage import minimum_filter1d, uniform_filter1d
