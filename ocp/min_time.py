@@ -50,8 +50,8 @@ class OcpOptions:
 
     ``corner_rounding_deg``: the OCP uses :meth:`Envelope.rounded`, never larger than the
     exact envelope (so the exact numpy check still holds); 2° cut IPOPT's iterations from
-    49 to 30 on l218-like (+0.004 % of time) and from 416 to 233 on a hairpin stretch of
-    arcalis. 0 uses the exact table.
+    49 to 33 on l218-like (+0.004 % of time) and from 416 to about 230 on a hairpin
+    stretch of arcalis. 0 uses the exact table.
     """
 
     nodes: int | None = None
