@@ -19,6 +19,7 @@ onto the boundary: continuous, and the identity inside.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -159,24 +160,12 @@ class Envelope:
         radius is eroded (a running minimum) and then averaged over the same window, so it
         never exceeds the exact one. For the OCP: at the exact shape's corners the spline
         turns within one 0.125° cell and IPOPT's Hessian there is far from convex."""
-        # an odd window, centred on each node, keeps left and right turns symmetric
-        width = 2 * int(round(0.5 * degrees / np.rad2deg(self.beta_rad[1] - self.beta_rad[0]))) + 1
-        if width <= 1:
+        rho, coef = _rounded_table(self, float(degrees))
+        if rho is None:
             return self
-        from scipy.ndimage import minimum_filter1d, uniform_filter1d
-
-        rho = uniform_filter1d(
-            minimum_filter1d(self.rho_tau, width, axis=1, mode="wrap"), width, axis=1, mode="wrap"
-        )
-        # the spline through the rounded nodes may still overshoot the exact one between
-        # nodes: shrink each μ slice by its largest overshoot on a 16x finer grid
-        fine = np.linspace(-np.pi, np.pi, 16 * len(self.beta_rad), endpoint=False)
-        j, t = _spline_cell(fine, self.beta_rad[1] - self.beta_rad[0], len(self.beta_rad), np)
-        soft = _horner(_periodic_spline_coefficients(self.beta_rad, rho)[:, j], t)
-        rho = rho - np.maximum((soft - _horner(self.coef[:, j], t)).max(axis=1), 0.0)[:, None] - 1e-12
         return Envelope(
-            self.rider, self.mu_grid, self.beta_rad, self.center_tau, rho,
-            _periodic_spline_coefficients(self.beta_rad, rho), f"{self.key}-rounded{degrees:g}", self.build_s,
+            self.rider, self.mu_grid, self.beta_rad, self.center_tau, rho, coef,
+            f"{self.key}-rounded{degrees:g}", self.build_s,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ the shape
@@ -487,6 +476,37 @@ def _horner_derivative(c: np.ndarray, t: np.ndarray) -> np.ndarray:
 @lru_cache(maxsize=8)
 def _cached(path: Path, rider: RiderBike) -> Envelope:
     return Envelope.load(path, rider)
+
+
+_ROUNDED: dict[tuple[str, float], tuple[np.ndarray | None, np.ndarray | None]] = {}
+
+
+def _rounded_table(env: Envelope, degrees: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The rounded radii and spline coefficients of :meth:`Envelope.rounded` (None, None
+    when the window is a single cell), computed once per table content and angle: a tenth
+    of a second that every OCP solve would otherwise repeat."""
+    key = (hashlib.sha1(env.rho_tau.tobytes()).hexdigest(), degrees)
+    if key in _ROUNDED:
+        return _ROUNDED[key]
+    dbeta = env.beta_rad[1] - env.beta_rad[0]
+    # an odd window, centred on each node, keeps left and right turns symmetric
+    width = 2 * int(round(0.5 * degrees / np.rad2deg(dbeta))) + 1
+    if width <= 1:
+        _ROUNDED[key] = (None, None)
+        return _ROUNDED[key]
+    from scipy.ndimage import minimum_filter1d, uniform_filter1d
+
+    rho = uniform_filter1d(
+        minimum_filter1d(env.rho_tau, width, axis=1, mode="wrap"), width, axis=1, mode="wrap"
+    )
+    # the spline through the rounded nodes may still overshoot the exact one between
+    # nodes: shrink each μ slice by its largest overshoot on a 16x finer grid
+    fine = np.linspace(-np.pi, np.pi, 16 * len(env.beta_rad), endpoint=False)
+    j, t = _spline_cell(fine, dbeta, len(env.beta_rad), np)
+    soft = _horner(_periodic_spline_coefficients(env.beta_rad, rho)[:, j], t)
+    rho = rho - np.maximum((soft - _horner(env.coef[:, j], t)).max(axis=1), 0.0)[:, None] - 1e-12
+    _ROUNDED[key] = (rho, _periodic_spline_coefficients(env.beta_rad, rho))
+    return _ROUNDED[key]
 
 
 @lru_cache(maxsize=32)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from typing import Literal
 
 GRAVITY_MPS2 = 9.81
@@ -70,9 +70,6 @@ class RiderBike:
     def drag_n(self, v_mps: float) -> float:
         """Aerodynamic drag ½ ρ C_dA v² (N), acting at the CoM."""
         return 0.5 * self.air_density_kgpm3 * self.cda_m2 * v_mps**2
-
-    def with_(self, **changes: object) -> RiderBike:
-        return replace(self, **changes)
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)

@@ -7,8 +7,6 @@ import json
 import sys
 from dataclasses import replace
 
-import numpy as np
-
 from descent_env.params import PRESETS, preset
 from descent_env.roads import BUNDLED, load_road
 
@@ -80,12 +78,7 @@ def _solve(args: argparse.Namespace) -> int:
     if args.plot:
         from ocp.plots import plot_solution
 
-        out["plots"] = [
-            str(p)
-            for p in plot_solution(
-                road, sol, args.plot, env, (fixed and (np.asarray(fixed[0]), np.asarray(fixed[1])))
-            )
-        ]
+        out["plots"] = [str(p) for p in plot_solution(road, sol, args.plot, env, fixed)]
     if args.json:
         print(json.dumps(out, indent=2))
     else:

@@ -144,9 +144,10 @@ def solve_min_time(
     rider: RiderBike,
     options: OcpOptions = OcpOptions(),
     envelope: Envelope | None = None,
-    warm_start: Solution | None = None,
+    warm_start: Solution | QssProfile | None = None,
 ) -> Solution:
-    """The minimum-time line, speed and accelerations on ``road`` for ``rider``."""
+    """The minimum-time line, speed and accelerations on ``road`` for ``rider``, from the
+    QSS guess or ``warm_start`` (a previous Solution, or any profile with the same arrays)."""
     env = (envelope or Envelope.for_rider(rider)).with_rider(rider).rounded(options.corner_rounding_deg)
     s = node_grid(road, options)
     check_problem(road, s, options)
@@ -282,7 +283,7 @@ def fixed_line_on(
     return np.clip(n, -wr, wl)
 
 
-def initial_guess(s: np.ndarray, qss: QssProfile, warm: Solution | None) -> np.ndarray:
+def initial_guess(s: np.ndarray, qss: QssProfile, warm: Solution | QssProfile | None) -> np.ndarray:
     """Scaled x0: a previous solution (interpolated onto this grid), else the QSS profile
     on the centerline (or the fixed line)."""
     keys = ("n_m", "chi_rad", "v_mps", "ax_mps2", "ay_mps2")
@@ -343,24 +344,18 @@ def multi_start(
     s = base.s_m
     wl = road.interp(s, "width_left_m") - options.lateral_margin_m
     wr = road.interp(s, "width_right_m") - options.lateral_margin_m
-    guesses = {"centerline QSS": None}
-    for label, n in (("left QSS", 0.5 * wl), ("right QSS", -0.5 * wr)):
-        q = qss_profile(road, env, s, n, options.v0_mps, options.gg_margin_mps2, options.v_max_mps)
-        guesses[label] = q
-    slow = qss_profile(road, env, s, None, options.v0_mps, options.gg_margin_mps2, options.v_max_mps)
+    guesses = {
+        label: qss_profile(road, env, s, n, options.v0_mps, options.gg_margin_mps2, options.v_max_mps)
+        for label, n in (("left QSS", 0.5 * wl), ("right QSS", -0.5 * wr), ("80 % speed", None))
+    }
+    slow = guesses["80 % speed"]
     guesses["80 % speed"] = replace(
         slow, v_mps=0.8 * slow.v_mps, ax_mps2=0.64 * slow.ax_mps2, ay_mps2=0.64 * slow.ay_mps2
     )
     times = {"centerline QSS": base.time_s}
     converged = {"centerline QSS": base.converged}
-    for label, q in guesses.items():
-        if q is None:
-            continue
-        warm = Solution.from_states(
-            road, rider, env, s, q.n_m, q.chi_rad, q.v_mps, q.ax_mps2, q.ay_mps2, options.gg_margin_mps2,
-            "guess", False, 0, 0.0,
-        )  # fmt: skip
-        sol = solve_min_time(road, rider, options, env, warm)
+    for label, guess in guesses.items():
+        sol = solve_min_time(road, rider, options, env, guess)
         times[label], converged[label] = sol.time_s, sol.converged
     ok = [t for label, t in times.items() if converged[label]]
     spread = (max(ok) - min(ok)) / min(ok) if ok else float("nan")
