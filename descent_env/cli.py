@@ -12,7 +12,13 @@ import sys
 from descent_env.errors import RoadDataError
 
 #: Modules that add subcommands, in help order (later packages add theirs here).
-COMMAND_MODULES = ("descent_env.road_cli", "descent_env.gg_cli", "descent_env.ride_cli", "ocp.cli")
+COMMAND_MODULES = (
+    "descent_env.road_cli",
+    "descent_env.gg_cli",
+    "descent_env.ride_cli",
+    "ocp.cli",
+    "ocp.ride_cli",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -27,3 +27,18 @@ def latlon_to_local(
     meridian = WGS84_A_M * (1 - WGS84_E2) / (1 - WGS84_E2 * np.sin(mid) ** 2) ** 1.5
     dlon = np.angle(np.exp(1j * (lon - lon0)))  # wrap across the antimeridian
     return prime_vertical * np.cos(lat) * dlon, meridian * (lat - lat0)
+
+
+def local_to_latlon(
+    x_m: np.ndarray, y_m: np.ndarray, lat0_deg: float, lon0_deg: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The inverse of :func:`latlon_to_local` (fixed-point on the mean latitude; well under
+    a millimetre over tens of kilometres after three rounds)."""
+    x, y = np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float)
+    lat0 = np.deg2rad(lat0_deg)
+    lat = lat0 + 0 * y
+    for _ in range(3):
+        mid = 0.5 * (lat + lat0)
+        lat = lat0 + y / (WGS84_A_M * (1 - WGS84_E2) / (1 - WGS84_E2 * np.sin(mid) ** 2) ** 1.5)
+    prime_vertical = WGS84_A_M / np.sqrt(1 - WGS84_E2 * np.sin(lat) ** 2)
+    return np.rad2deg(lat), lon0_deg + np.rad2deg(x / (prime_vertical * np.cos(lat)))

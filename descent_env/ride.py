@@ -27,6 +27,7 @@ class RideOnRoad:
     s_m: np.ndarray
     n_m: np.ndarray
     offset_m: np.ndarray  # plan distance to the centerline
+    xy_m: np.ndarray  # (n, 2) plan positions in the road's frame
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ def map_to_road(road: Road, ride: Track, max_offset_m: float = 15.0) -> RideOnRo
             "points",
             f"no fix lies within {max_offset_m:g} m of road {road.name!r} (nearest {d.min():.0f} m)",
         )
-    return RideOnRoad(ride.time_s, np.where(on, s, np.nan), np.where(on, n, np.nan), d)
+    return RideOnRoad(ride.time_s, np.where(on, s, np.nan), np.where(on, n, np.nan), d, xy)
 
 
 def find_runs(mapped: RideOnRoad, start_m: float, end_m: float, max_gap_s: float = 10.0) -> list[Run]:

@@ -10,25 +10,39 @@ from descent_env.roads import BUNDLED, load_road
 from descent_env.track import read_gpx
 
 
+def ride_commands(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
+    """The ``descent ride`` subcommands, created on first use, for other packages
+    (``ocp`` adds ``ride analyse``) to add theirs to."""
+    if "ride" not in sub.choices:
+        ride = sub.add_parser("ride", help="recorded rides on a road")
+        ride.set_defaults(ride_commands=ride.add_subparsers(dest="ride_command", required=True))
+    return sub.choices["ride"].get_default("ride_commands")
+
+
+def add_ride_arguments(p: argparse.ArgumentParser) -> None:
+    """The ride, road, gates and offset arguments shared by the ``ride`` commands."""
+    p.add_argument("ride", help="a GPX file with timestamps")
+    p.add_argument("--road", required=True, help=f"bundled name ({', '.join(BUNDLED)}) or a road file")
+    p.add_argument("--start-m", type=float, default=None, help="start gate s (default 10 m)")
+    p.add_argument("--end-m", type=float, default=None, help="finish gate s (default 10 m before the end)")
+    p.add_argument("--max-offset-m", type=float, default=15.0, help="fixes farther off the road are ignored")
+    p.add_argument("--json", action="store_true")
+
+
+def gates(args: argparse.Namespace, road) -> tuple[float, float]:
+    start = 10.0 if args.start_m is None else args.start_m
+    return start, road.length_m - 10.0 if args.end_m is None else args.end_m
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    ride = sub.add_parser("ride", help="recorded rides on a road")
-    cmds = ride.add_subparsers(dest="ride_command", required=True)
-    runs = cmds.add_parser("runs", help="the downhill runs between two gates, timed")
-    runs.add_argument("ride", help="a GPX file with timestamps")
-    runs.add_argument("--road", required=True, help=f"bundled name ({', '.join(BUNDLED)}) or a road file")
-    runs.add_argument("--start-m", type=float, default=None, help="start gate s (default 10 m)")
-    runs.add_argument("--end-m", type=float, default=None, help="finish gate s (default 10 m before the end)")
-    runs.add_argument(
-        "--max-offset-m", type=float, default=15.0, help="fixes farther off the road are ignored"
-    )
-    runs.add_argument("--json", action="store_true")
+    runs = ride_commands(sub).add_parser("runs", help="the downhill runs between two gates, timed")
+    add_ride_arguments(runs)
     runs.set_defaults(func=_runs)
 
 
 def _runs(args: argparse.Namespace) -> int:
     road = load_road(args.road)
-    start = 10.0 if args.start_m is None else args.start_m
-    end = road.length_m - 10.0 if args.end_m is None else args.end_m
+    start, end = gates(args, road)
     mapped = map_to_road(road, read_gpx(args.ride), args.max_offset_m)
     runs = find_runs(mapped, start, end)
     out = {

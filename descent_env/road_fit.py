@@ -283,6 +283,14 @@ def _smooth(u: np.ndarray, y: np.ndarray, w: np.ndarray, wavelength_m: float) ->
     return smoothing_spline(u, y, w, (wavelength_m / (2 * np.pi)) ** 4)
 
 
+def lowpass(u: np.ndarray, y: np.ndarray, wavelength: float) -> CubicSpline:
+    """The smoothing spline of samples ``y(u)`` that halves the gain at ``wavelength``
+    (in the units of u), weighted by the sample spacing so that uneven sampling does not
+    change the filter."""
+    u = np.asarray(u, dtype=float)
+    return _smooth(u, y, _spacing_weights(u), wavelength)
+
+
 def smoothing_spline(u: np.ndarray, y: np.ndarray, w: np.ndarray, lam: float) -> CubicSpline:
     """The cubic smoothing spline minimising Σ w_i (y_i − g(u_i))² + λ ∫ g''² du.
 

@@ -142,6 +142,28 @@ def read_gpx(path: str | Path) -> Track:
     return Track(where, lat, lon, ele, time, (float(lat[0]), float(lon[0])), tuple(notes))
 
 
+def write_gpx(track: Track, path: str | Path, start_utc: str = "2026-01-01T00:00:00+00:00") -> Path:
+    """``track`` as a GPX 1.1 track (times from ``start_utc`` where the track has them),
+    readable back by :func:`read_gpx`: for synthetic rides and exports."""
+    from datetime import datetime, timedelta
+
+    import gpxpy.gpx
+
+    t0 = datetime.fromisoformat(start_utc)
+    segment = gpxpy.gpx.GPXTrackSegment()
+    for lat, lon, ele, t in zip(track.lat_deg, track.lon_deg, track.ele_m, track.time_s, strict=True):
+        segment.points.append(gpxpy.gpx.GPXTrackPoint(
+            float(lat), float(lon), None if np.isnan(ele) else float(ele),
+            None if np.isnan(t) else t0 + timedelta(seconds=float(t)),
+        ))  # fmt: skip
+    gpx = gpxpy.gpx.GPX()
+    gpx.tracks.append(gpxpy.gpx.GPXTrack())
+    gpx.tracks[0].segments.append(segment)
+    path = Path(path)
+    path.write_text(gpx.to_xml(version="1.1"), encoding="utf-8")
+    return path
+
+
 def read_kml(path: str | Path) -> Track:
     """The longest LineString of a KML file (lon,lat[,alt] tuples). All-zero altitudes,
     the default of hand digitising, are read as no elevation."""

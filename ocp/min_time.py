@@ -40,6 +40,8 @@ class OcpOptions:
     as fast as the first bend allows); ``n0_m``/``chi0_rad`` None leave them free.
     ``fixed_line`` (s, n) fixes the line (e.g. a rider's, mapped onto the road): only the
     speed is optimised, χ and a_y follow from the line through the state equations.
+    ``line_band`` (s, n_low, n_high) keeps the line inside a band instead (e.g. a rider's
+    line within the accuracy of its GPS); the band is cut to the usable road.
 
     ``control_rate_weight``: the trapezoidal rule only sees the mean of neighbouring
     controls, so controls that alternate from node to node cost nothing; a small penalty
@@ -71,6 +73,7 @@ class OcpOptions:
     tol: float = 1e-8
     verbose: bool = False
     fixed_line: tuple[np.ndarray, np.ndarray] | None = None  # (s_m, n_m): optimise speed only
+    line_band: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (s_m, n_low_m, n_high_m)
     control_rate_weight: float = 1e-4  # s per (m/s²)² of change between nodes (see docstring)
     grid_s_m: np.ndarray | None = None  # explicit node positions (e.g. a refined mesh)
     corner_rounding_deg: float = 2.0  # the envelope's corners, rounded conservatively (see docstring)
@@ -160,6 +163,9 @@ def solve_min_time(
     line = fixed_line_on(s, options.fixed_line, wl, wr)
     if line is not None:
         options = replace(options, n0_m=float(line[0]), chi0_rad=None)
+    band = line_band_on(s, options.line_band, wl, wr)
+    if band is not None:
+        wr, wl = -band[0], band[1]
 
     # ------------------------------------------------------------------ declare
     N, CHI, V, AX, AY = (ca.SX.sym(name, n_nodes) for name in ("n", "chi", "V", "AX", "AY"))
@@ -206,7 +212,8 @@ def solve_min_time(
     if line is not None:
         lbx[:n_nodes] = ubx[:n_nodes] = line
 
-    qss = qss_profile(road, env, s, line, options.v0_mps, options.gg_margin_mps2, options.v_max_mps)
+    guess_line = line if band is None else 0.5 * (band[0] + band[1])
+    qss = qss_profile(road, env, s, guess_line, options.v0_mps, options.gg_margin_mps2, options.v_max_mps)
     x0 = initial_guess(s, qss, warm_start)
     solver = ca.nlpsol(
         "min_time",
@@ -281,6 +288,29 @@ def fixed_line_on(
             f"OCP: fixed_line leaves the usable road at s = {s[i]:.1f} m (n = {n[i]:.2f} m): infeasible"
         )
     return np.clip(n, -wr, wl)
+
+
+def line_band_on(
+    s: np.ndarray, band: tuple[np.ndarray, np.ndarray, np.ndarray] | None, wl: np.ndarray, wr: np.ndarray
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The band (n_low, n_high) on the grid, cut to the usable road; an error where it
+    misses the road or where n_low > n_high."""
+    if band is None:
+        return None
+    bs, lo, hi = (np.asarray(a, dtype=float) for a in band)
+    if not (bs.ndim == 1 and bs.shape == lo.shape == hi.shape and len(bs) >= 2) or (np.diff(bs) <= 0).any():
+        raise ValueError("OCP: line_band needs (s_m, n_low_m, n_high_m) arrays alike, with increasing s")
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all()) or (lo > hi).any():
+        raise ValueError("OCP: line_band needs finite bounds with n_low_m <= n_high_m")
+    if bs[0] > s[0] + 1e-6 or bs[-1] < s[-1] - 1e-6:
+        raise ValueError(
+            f"OCP: line_band covers s = {bs[0]:.1f}..{bs[-1]:.1f} m, not the OCP's {s[0]:.1f}..{s[-1]:.1f} m"
+        )
+    low, high = np.maximum(np.interp(s, bs, lo), -wr), np.minimum(np.interp(s, bs, hi), wl)
+    if (low > high).any():
+        i = int(np.argmax(low > high))
+        raise ValueError(f"OCP: line_band misses the usable road at s = {s[i]:.1f} m: infeasible")
+    return low, high
 
 
 def initial_guess(s: np.ndarray, qss: QssProfile, warm: Solution | QssProfile | None) -> np.ndarray:

@@ -81,3 +81,75 @@ def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envel
         fig.savefig(paths[-1], dpi=110)
         plt.close(fig)
     return paths
+
+
+def plot_run_analysis(road: Road, analysis, path: str | Path, title: str = "") -> Path:
+    """One run (a :class:`ocp.ride_analysis.RunAnalysis`): the lines over the road, the
+    speed profiles of the rider and both optima, and the time gap to the optimum along s."""
+    plt = _pyplot()
+    a, r = analysis, analysis.rider
+    fig = plt.figure(figsize=(13, 7), constrained_layout=True)
+    grid = fig.add_gridspec(2, 2, width_ratios=(1, 1.4))
+    plan = fig.add_subplot(grid[:, 0])
+    left, right = road_edges(road)
+    for edge in (left, right):
+        plan.plot(edge[:, 0], edge[:, 1], "k-", lw=0.7)
+    for label, s, n, style in (
+        ("optimum", a.free.s_m, a.free.n_m, "g-"),
+        ("optimum on the rider's line", a.fixed.s_m, a.fixed.n_m, "b-"),
+        ("rider (estimate)", r.s_m, r.n_m, "r--"),
+    ):
+        w = road.world(s, n)
+        plan.plot(w[:, 0], w[:, 1], style, lw=1.2, label=label)
+    plan.set_aspect("equal", adjustable="datalim")
+    plan.legend(fontsize=7)
+    plan.set_xlabel("east x [m]")
+    plan.set_ylabel("north y [m]")
+    speed = fig.add_subplot(grid[0, 1])
+    gap = fig.add_subplot(grid[1, 1], sharex=speed)
+    for label, s, v, t, style in (
+        (f"optimum {a.free.time_s:.2f} s", a.free.s_m, a.free.v_mps, a.free.t_s, "g-"),
+        (f"on the rider's line {a.fixed.time_s:.2f} s", a.fixed.s_m, a.fixed.v_mps, a.fixed.t_s, "b-"),
+        (f"rider {a.run.time_s:.2f} s", r.s_m, r.v_mps, r.t_s, "r-"),
+    ):
+        speed.plot(s, 3.6 * v, style, label=label)
+        gap.plot(s, t - np.interp(s, a.free.s_m, a.free.t_s), style)
+    for _, lo, _ in a.segments[1:]:
+        for axis in (speed, gap):
+            axis.axvline(lo, color="0.6", lw=0.6, ls=":")
+    speed.set_ylabel("v [km/h]")
+    speed.legend(fontsize=7)
+    gap.set_ylabel("time behind the optimum [s]")
+    gap.set_xlabel("s [m]")
+    for axis in (speed, gap):
+        axis.grid(alpha=0.3)
+    fig.suptitle(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def plot_loss_split(rows: list[dict], path: str | Path, title: str = "") -> Path:
+    """Per run: the loss to the optimum, stacked as line choice and speed/braking."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.5), constrained_layout=True)
+    k = np.arange(1, len(rows) + 1)
+    line = np.array([r["line_loss_s"] for r in rows])
+    speed = np.array([r["speed_loss_s"] for r in rows])
+    ax.bar(k, line, color="tab:blue", label="line choice (fixed line − optimum)")
+    ax.bar(k, speed, bottom=np.where(speed >= 0, line, 0), color="tab:red",
+           label="speed and braking (rider − fixed line)")  # fmt: skip
+    ax.plot(k, [r["loss_s"] for r in rows], "k_", ms=20, label="total loss")
+    ax.set_xlabel("run")
+    ax.set_ylabel("time lost to the optimum [s]")
+    ax.set_xticks(k)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    ax.set_title(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

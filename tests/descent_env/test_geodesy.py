@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-from descent_env.geodesy import latlon_to_local
+from descent_env.geodesy import latlon_to_local, local_to_latlon
 
 
 def test_degree_lengths_at_45_degrees() -> None:
@@ -20,3 +21,10 @@ def test_origin_and_direction() -> None:
     assert (x, y) == (0.0, 0.0)
     x, y = latlon_to_local(46.001, 11.001, 46.0, 11.0)
     assert x > 0 and y > 0  # east and north
+
+
+def test_local_to_latlon_inverts_the_projection() -> None:
+    x, y = np.array([-20e3, 0.0, 350.0, 15e3]), np.array([12e3, -8e3, 40.0, 0.0])
+    lat, lon = local_to_latlon(x, y, 46.14, 11.31)
+    back = latlon_to_local(lat, lon, 46.14, 11.31)
+    np.testing.assert_allclose(np.column_stack(back), np.column_stack([x, y]), atol=1e-3)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from descent_env.errors import RoadDataError
-from descent_env.geodesy import WGS84_A_M, WGS84_E2
+from descent_env.geodesy import local_to_latlon
 from descent_env.ride import find_runs, map_to_road
 from descent_env.road_synthetic import l218_like
 from descent_env.roads import DATA_DIR, load_road
@@ -30,17 +30,6 @@ def test_sa_calobra_out_of_order_ride_is_one_descent() -> None:
     assert runs[0].time_s == pytest.approx(961, abs=15)  # ~16 min
 
 
-def _to_latlon(x: np.ndarray, y: np.ndarray, lat0: float, lon0: float) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse of the local projection (to well under a millimetre over a few hundred m)."""
-    lat = np.deg2rad(lat0)
-    for _ in range(3):
-        mid = 0.5 * (lat + np.deg2rad(lat0))
-        meridian = WGS84_A_M * (1 - WGS84_E2) / (1 - WGS84_E2 * np.sin(mid) ** 2) ** 1.5
-        lat = np.deg2rad(lat0) + y / meridian
-    prime = WGS84_A_M / np.sqrt(1 - WGS84_E2 * np.sin(lat) ** 2)
-    return np.rad2deg(lat), lon0 + np.rad2deg(x / (prime * np.cos(lat)))
-
-
 def test_synthetic_ride_is_timed_back_within_the_sampling_error() -> None:
     road = load_road("redebus")
     rng = np.random.default_rng(4)
@@ -50,7 +39,7 @@ def test_synthetic_ride_is_timed_back_within_the_sampling_error() -> None:
     s = np.concatenate([down, up, down, up])
     t = np.arange(len(s), dtype=float)
     xy = road.world(s)[:, :2] + rng.normal(0, 2.0, (len(s), 2))
-    lat, lon = _to_latlon(xy[:, 0], xy[:, 1], *road.origin_deg)
+    lat, lon = local_to_latlon(xy[:, 0], xy[:, 1], *road.origin_deg)
     ride = Track("synthetic", lat, lon, np.zeros_like(lat), t, road.origin_deg)
     runs = find_runs(map_to_road(road, ride), 10.0, 210.0)
     assert len(runs) == 2
