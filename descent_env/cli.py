@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "descent_env.ride_cli",
     "ocp.cli",
     "ocp.ride_cli",
+    "baselines.cli",
 )
 
 
@@ -36,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (RoadDataError, ValueError, FileNotFoundError) as e:
+    except (RoadDataError, ValueError, FileNotFoundError, RuntimeError) as e:
         print(f"descent: error: {e}", file=sys.stderr)
         return 2
 

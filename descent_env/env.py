@@ -34,8 +34,11 @@ class EnvConfig:
     n0_m: float = 0.0
     random_start: bool = False  # start at a random s (curriculum), at the QSS-safe v0
     preview_m: tuple[float, ...] = tuple(float(d) for d in range(0, 151, 10))
-    ax_scale_mps2: float = 8.0  # action 1 → 8 m/s² (the envelope clips)
-    ay_scale_mps2: float = 10.0
+    # action 1 → these accelerations (the envelope clips). They must reach past the envelope:
+    # 8 m/s² is beyond the thesis rider's stoppie and wheelie limits; 14 m/s² laterally is
+    # μ = 1.4 (the table's top) — at 10, riders with μ ≥ 0.9 could not be steered round bends.
+    ax_scale_mps2: float = 8.0
+    ay_scale_mps2: float = 14.0
     gg_margin_mps2: float = 0.0
     lateral_margin_m: float = 0.0
     stall_mps: float = 1.0

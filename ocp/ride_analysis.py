@@ -167,11 +167,18 @@ class RunAnalysis:
             rider = dt(self.rider.t_s, self.rider.s_m, a, b)
             free = dt(self.free.t_s, self.free.s_m, a, b)
             fixed = dt(self.fixed.t_s, self.fixed.s_m, a, b)
-            rows.append({
-                "segment": name, "s_start_m": a, "s_end_m": b, "time_s": rider,
-                "optimal_time_s": free, "fixed_line_optimal_time_s": fixed,
-                "line_loss_s": fixed - free, "speed_loss_s": rider - fixed,
-            })  # fmt: skip
+            rows.append(
+                {
+                    "segment": name,
+                    "s_start_m": a,
+                    "s_end_m": b,
+                    "time_s": rider,
+                    "optimal_time_s": free,
+                    "fixed_line_optimal_time_s": fixed,
+                    "line_loss_s": fixed - free,
+                    "speed_loss_s": rider - fixed,
+                }
+            )
         return rows
 
     def corner_table(self) -> list[dict]:
@@ -207,7 +214,7 @@ class RunAnalysis:
             "segments": [
                 {k: round(v, 3) if isinstance(v, float) else v for k, v in r.items()}
                 for r in self.segment_table()
-            ],  # fmt: skip
+            ],
             "corners": self.corner_table(),
         }
 

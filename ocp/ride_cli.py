@@ -24,10 +24,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mu", type=float)
     p.add_argument("--spacing-m", type=float, default=1.0, help="OCP grid spacing (default 1 m)")
     p.add_argument(
-        "--line-tolerance-m", type=float, default=None,
+        "--line-tolerance-m",
+        type=float,
+        default=None,
         help="how far the fixed-line optimum may stray from the rider's estimated line "
         "(default: the fixes' RMS distance from it; 0 fixes the line)",
-    )  # fmt: skip
+    )
     p.add_argument("--out", metavar="DIR", help="write analysis.json, runs/segments/corners CSV and figures")
     p.set_defaults(func=_analyse)
 
@@ -60,8 +62,9 @@ def _analyse(args: argparse.Namespace) -> int:
     analyses, rows = [], []
     for i, run in enumerate(runs, 1):
         say(f"run {i}/{len(runs)}: {run.time_s:.2f} s; solving the free and the fixed-line optimum ...")
-        a = analyse_run(road, rider, mapped, run, start, end, env, args.spacing_m,
-                        line_tolerance_m=args.line_tolerance_m)  # fmt: skip
+        a = analyse_run(
+            road, rider, mapped, run, start, end, env, args.spacing_m, line_tolerance_m=args.line_tolerance_m
+        )
         analyses.append(a)
         rows.append({"run": i} | a.summary())
     out = {"ride": args.ride, "road": road.name, "start_m": start, "end_m": end, "preset": args.preset}
@@ -88,12 +91,16 @@ def _analyse(args: argparse.Namespace) -> int:
         print(f"{len(runs)} runs on {road.name}, s = {start:g}..{end:g} m ({args.preset})")
         print("  run   rider  optimum  own line    loss = line + speed")
         for r in rows:
-            print(f"  {r['run']:3d} {r['time_s']:7.2f} {r['optimal_time_s']:8.2f}"
-                  f" {r['fixed_line_optimal_time_s']:9.2f}   {r['loss_s']:6.2f} ="
-                  f" {r['line_loss_s']:5.2f} + {r['speed_loss_s']:5.2f}")  # fmt: skip
+            print(
+                f"  {r['run']:3d} {r['time_s']:7.2f} {r['optimal_time_s']:8.2f}"
+                f" {r['fixed_line_optimal_time_s']:9.2f}   {r['loss_s']:6.2f} ="
+                f" {r['line_loss_s']:5.2f} + {r['speed_loss_s']:5.2f}"
+            )
     failed = [r["run"] for r in rows if not r["converged"]]
     if failed:
-        print(f"descent ride analyse: IPOPT did not converge for runs {failed}; their optima are not optima",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"descent ride analyse: IPOPT did not converge for runs {failed}; their optima are not optima",
+            file=sys.stderr,
+        )
         return 1
     return 0

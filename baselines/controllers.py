@@ -1,0 +1,139 @@
+"""Controllers with one interface: ``controller(obs) -> action`` for the env they were made
+for, and ``reset()`` after each ``env.reset`` (the rider may have been drawn anew).
+
+Specs for :func:`make_controller` (and the CLI's ``--controller``):
+
+- ``heuristic``: follow the centerline at a cautious curvature speed
+  (:class:`~descent_env.heuristic.CenterlineController`);
+- ``ocp``: the OCP solved for the env's nominal rider and start, replayed with light
+  feedback on n and v (:class:`~descent_env.replay.ReplayController`). The bare optimum
+  rides on the road's and the envelope's edges, leaving the feedback no room, so this
+  plan keeps :data:`REPLAY_MARGINS` (0.2 m, 0.2 m/s²; +0.2 % of time on l218-like);
+  ``ocp:SOL.npz`` replays a saved Solution instead;
+- ``ocp-open`` / ``ocp-open:SOL.npz``: the bare optimum (or a saved one), open loop;
+- ``ocp-resolve``: the OCP re-solved for the rider of each episode (its true μ, mass, ...)
+  with the replay margins, replayed with feedback: a planner that knew the conditions;
+- ``sb3:MODEL`` (a run folder or its ``.zip``): a trained policy, deterministic.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from descent_env.env import DescentEnv
+from descent_env.heuristic import CenterlineController
+from descent_env.params import RiderBike
+from descent_env.replay import ReplayController
+
+REPLAY_MARGINS = (0.2, 0.2)  # (lateral m, g-g m/s²) added to the env's for a closed-loop replay
+
+
+def solve_for_env(env: DescentEnv, rider: RiderBike | None = None, margins: tuple[float, float] = (0.0, 0.0)):
+    """The OCP of the env's task: its road, start state, margins (plus ``margins``:
+    lateral m, g-g m/s²) and grid (Δs), for ``rider`` (default the env's nominal rider).
+    Raises when IPOPT does not converge."""
+    from ocp.min_time import OcpOptions, solve_min_time
+
+    cfg = env.config
+    rider = rider or cfg.rider
+    options = OcpOptions(
+        spacing_m=min(cfg.ds_m, 2.0),
+        v0_mps=cfg.v0_mps,
+        n0_m=cfg.n0_m,
+        chi0_rad=0.0,
+        gg_margin_mps2=cfg.gg_margin_mps2 + margins[1],
+        lateral_margin_m=cfg.lateral_margin_m + margins[0],
+    )
+    sol = solve_min_time(env.road, rider, options, envelope=env._base_envelope.with_rider(rider))
+    if not sol.converged:
+        raise RuntimeError(f"OCP on {env.road.name} did not converge ({sol.status}); no optimum to replay")
+    return sol
+
+
+class Replay:
+    """A Solution's controls replayed (with feedback unless ``open_loop``)."""
+
+    def __init__(self, env: DescentEnv, solution, open_loop: bool = False) -> None:
+        self.env, self.solution, self.open_loop = env, solution, open_loop
+        self._inner = ReplayController(env, solution, feedback=not open_loop, inset_m=0.0)
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self._inner(obs)
+
+
+class Resolve(Replay):
+    """The OCP re-solved for each episode's rider (cached by its parameters)."""
+
+    def __init__(self, env: DescentEnv) -> None:
+        self.env, self._cache = env, {}
+        super().__init__(env, self._solution())
+
+    def _solution(self):
+        rider = self.env.envelope.rider
+        key = tuple(sorted(rider.as_dict().items()))
+        if key not in self._cache:
+            self._cache[key] = solve_for_env(self.env, rider, REPLAY_MARGINS)
+        return self._cache[key]
+
+    def reset(self) -> None:
+        self.solution = self._solution()
+        self._inner = ReplayController(self.env, self.solution, feedback=True, inset_m=0.0)
+
+
+class Heuristic:
+    def __init__(self, env: DescentEnv) -> None:
+        self._inner = CenterlineController(env)
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self._inner(obs)
+
+
+class Policy:
+    """A trained SB3 policy (see :func:`baselines.train.load_agent`)."""
+
+    def __init__(self, env: DescentEnv, path: str | Path) -> None:
+        from baselines.train import load_agent
+
+        self.agent = load_agent(path)
+        self.agent.check_env(env)
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.agent.act(obs)
+
+
+def make_controller(spec: str, env: DescentEnv):
+    """A controller from its spec (see the module docstring)."""
+    kind, _, arg = spec.partition(":")
+    if kind == "heuristic" and not arg:
+        return Heuristic(env)
+    if kind in ("ocp", "ocp-open"):
+        from ocp.solution import Solution
+
+        if arg and not Path(arg).is_file():
+            raise FileNotFoundError(f"{arg}: no such solution file (controller {spec!r})")
+        closed = kind == "ocp"
+        sol = (
+            Solution.load(arg)
+            if arg
+            else solve_for_env(env, margins=REPLAY_MARGINS if closed else (0.0, 0.0))
+        )
+        return Replay(env, sol, open_loop=not closed)
+    if kind == "ocp-resolve" and not arg:
+        return Resolve(env)
+    if kind == "sb3" and arg:
+        return Policy(env, arg)
+    raise ValueError(
+        f"unknown controller {spec!r}; use heuristic, ocp[:SOL.npz], ocp-open[:SOL.npz], "
+        "ocp-resolve or sb3:MODEL"
+    )

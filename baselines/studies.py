@@ -1,0 +1,280 @@
+"""The studies: grids of independent runs through one executor, each writing a table
+(CSV and JSON) and a figure.
+
+- :func:`margins_study`: OCP time and a controller's time against the g-g margin δ and the
+  lateral margin (thesis §5.5.2: what do margins cost?);
+- :func:`robustness_study`: controllers planned or trained at the nominal μ, evaluated at
+  other μ (and with noisy road preview), against the OCP re-solved at the true μ;
+- :func:`generalisation_study`: controllers on roads they were not trained on, against
+  each road's optimum.
+
+Tasks are dicts of plain values and the workers module-level functions, so that local
+processes and Ray run the same code.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from baselines.executor import LocalExecutor
+from baselines.train import env_kwargs_from_json, env_kwargs_to_json
+from descent_env.params import RiderBike
+
+
+# ---------------------------------------------------------------------- workers
+def ocp_task(task: dict) -> dict:
+    """The optimum of the env task ``task["env_kwargs"]``: its time, or why there is none."""
+    from baselines.controllers import solve_for_env
+    from descent_env.env import DescentEnv
+
+    env = DescentEnv(**env_kwargs_from_json(task["env_kwargs"]))
+    try:
+        sol = solve_for_env(env)
+    except (RuntimeError, ValueError) as e:
+        return {**task, "time_s": None, "error": str(e)}
+    return {**task, "time_s": sol.time_s, "braking_share": sol.braking_share}
+
+
+def rollout_task(task: dict) -> dict:
+    """``task["controller"]`` rolled out ``task["episodes"]`` times in the env task."""
+    from baselines.controllers import make_controller
+    from baselines.rollout import rollout, summarise
+    from descent_env.env import DescentEnv
+
+    env = DescentEnv(**env_kwargs_from_json(task["env_kwargs"]))
+    try:
+        rows = rollout(
+            env, make_controller(task["controller"], env), task.get("episodes", 1), task.get("seed", 0)
+        )
+    except RuntimeError as e:  # e.g. an OCP to replay that did not converge
+        return {**task, "error": str(e), "finish_rate": 0.0, "mean_time_s": None}
+    return {**task, **summarise(rows)}
+
+
+def train_task(task: dict) -> dict:
+    from baselines.train import train
+
+    path = train(
+        task["road"],
+        task["algo"],
+        task["timesteps"],
+        task["seed"],
+        task["out"],
+        env_kwargs=env_kwargs_from_json(task.get("env_kwargs", {})),
+        progress_bar=False,
+        eval_road=task.get("eval_road", "procedural"),
+    )
+    return {**task, "model": str(path)}
+
+
+# ---------------------------------------------------------------------- helpers
+def _rider_kwargs(rider: RiderBike | None) -> dict:
+    return env_kwargs_to_json({"rider": rider or RiderBike()})
+
+
+def _write(rows: list[dict], folder: Path, name: str) -> list[Path]:
+    folder.mkdir(parents=True, exist_ok=True)
+    flat = [{k: v for k, v in r.items() if not isinstance(v, dict)} for r in rows]
+    keys = list(dict.fromkeys(k for r in flat for k in r))
+    with (folder / f"{name}.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(flat)
+    (folder / f"{name}.json").write_text(json.dumps(rows, indent=2, default=str))
+    return [folder / f"{name}.csv", folder / f"{name}.json"]
+
+
+# ---------------------------------------------------------------------- studies
+def margins_study(
+    road: str,
+    controller: str | None = None,
+    gg_margins_mps2: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0),
+    lateral_margins_m: tuple[float, ...] = (0.0, 0.25, 0.5, 1.0),
+    rider: RiderBike | None = None,
+    executor=None,
+    out: str | Path | None = None,
+) -> list[dict]:
+    """Per (δ, lateral margin): the OCP's time and, with ``controller`` (a spec, e.g. an
+    agent ``sb3:MODEL`` or ``ocp``), that controller's time in the env with those margins."""
+    executor = executor or LocalExecutor()
+    cells = [(d, m) for d in gg_margins_mps2 for m in lateral_margins_m]
+    base = {"road": road, **_rider_kwargs(rider)}
+    kw = [{**base, "gg_margin_mps2": d, "lateral_margin_m": m} for d, m in cells]
+    ocp = executor.map(ocp_task, [{"env_kwargs": k} for k in kw])
+    ctrl = (
+        executor.map(rollout_task, [{"env_kwargs": k, "controller": controller} for k in kw])
+        if controller
+        else None
+    )
+    rows = []
+    for i, (d, m) in enumerate(cells):
+        row = {"gg_margin_mps2": d, "lateral_margin_m": m, "ocp_time_s": ocp[i]["time_s"]}
+        if ctrl:
+            row |= {
+                "controller": controller,
+                "time_s": ctrl[i]["mean_time_s"],
+                "finish_rate": ctrl[i]["finish_rate"],
+            }
+        rows.append(row)
+    free = next(r["ocp_time_s"] for r in rows if r["gg_margin_mps2"] == 0 and r["lateral_margin_m"] == 0)
+    for r in rows:
+        r["ocp_cost_s"] = None if r["ocp_time_s"] is None or free is None else r["ocp_time_s"] - free
+    if out is not None:
+        folder = Path(out)
+        _write(rows, folder, "margins")
+        _plot_margins(rows, folder / "margins.png", road)
+    return rows
+
+
+def robustness_study(
+    road: str,
+    controllers: dict[str, str],
+    mus: tuple[float, ...] = (0.4, 0.5, 0.6, 0.7, 0.75, 0.8, 0.9),
+    plan_mu: float = 0.75,
+    preview_noise: float = 0.0,
+    episodes: int = 1,
+    rider: RiderBike | None = None,
+    executor=None,
+    out: str | Path = "out/robustness",
+) -> list[dict]:
+    """Controllers planned or trained at ``plan_mu`` evaluated at each true μ: finish
+    rate and time loss against the OCP re-solved with the true μ.
+
+    ``controllers`` maps a label to a spec; the specs ``ocp-open`` and ``ocp`` are planned
+    at ``plan_mu`` here (saved to ``out``), ``ocp-resolve`` re-plans at the true μ. The
+    reference is the bare optimum at the true μ.
+    ``preview_noise`` adds noise on the road preview (noisy road data, for agents)."""
+    from baselines.controllers import REPLAY_MARGINS, solve_for_env
+    from descent_env.env import DescentEnv
+
+    executor, rider = executor or LocalExecutor(), rider or RiderBike()
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    plan_env = DescentEnv(**env_kwargs_from_json({"road": road, **_rider_kwargs(replace(rider, mu=plan_mu))}))
+    plans = {}  # the bare plan (open loop) and the plan with the replay margins (closed loop)
+    for spec, margins in (("ocp-open", (0.0, 0.0)), ("ocp", REPLAY_MARGINS)):
+        plans[spec] = solve_for_env(plan_env, margins=margins).save(folder / f"{spec}_plan_mu{plan_mu:g}.npz")
+    specs = {
+        label: (f"{spec}:{plans[spec]}" if spec in plans else spec) for label, spec in controllers.items()
+    }
+    kw = {
+        mu: {
+            "road": road,
+            **_rider_kwargs(replace(rider, mu=mu)),
+            "preview_noise": preview_noise,
+        }
+        for mu in mus
+    }
+    reference = executor.map(ocp_task, [{"env_kwargs": kw[mu]} for mu in mus])
+    tasks = [
+        {"env_kwargs": kw[mu], "controller": spec, "label": label, "mu": mu, "episodes": episodes}
+        for mu in mus
+        for label, spec in specs.items()
+    ]
+    results = executor.map(rollout_task, tasks)
+    ref = {mu: r["time_s"] for mu, r in zip(mus, reference, strict=True)}
+    rows = []
+    for r in results:
+        t, best = r["mean_time_s"], ref[r["mu"]]
+        rows.append(
+            {
+                "mu": r["mu"],
+                "controller": r["label"],
+                "finish_rate": r["finish_rate"],
+                "time_s": t,
+                "optimal_time_s": best,
+                "time_loss_s": None if t is None or best is None else t - best,
+                "preview_noise": preview_noise,
+                "error": r.get("error"),
+            }
+        )
+    _write(rows, folder, "robustness")
+    _plot_robustness(rows, folder / "robustness.png", road, plan_mu)
+    return rows
+
+
+def generalisation_study(
+    controllers: dict[str, str],
+    roads: tuple[str, ...] = ("redebus", "sa-calobra"),
+    rider: RiderBike | None = None,
+    executor=None,
+    out: str | Path | None = None,
+) -> list[dict]:
+    """Each controller on each road (trained elsewhere): time, gap to the road's optimum."""
+    executor = executor or LocalExecutor()
+    kw = {road: {"road": road, **_rider_kwargs(rider)} for road in roads}
+    reference = dict(zip(roads, executor.map(ocp_task, [{"env_kwargs": kw[r]} for r in roads]), strict=True))
+    tasks = [
+        {"env_kwargs": kw[r], "controller": s, "label": k, "road": r}
+        for r in roads
+        for k, s in controllers.items()
+    ]
+    rows = []
+    for r in executor.map(rollout_task, tasks):
+        best, t = reference[r["road"]]["time_s"], r["mean_time_s"]
+        rows.append(
+            {
+                "road": r["road"],
+                "controller": r["label"],
+                "finish_rate": r["finish_rate"],
+                "time_s": t,
+                "optimal_time_s": best,
+                "gap_pct": None if t is None or best is None else 100 * (t / best - 1),
+            }
+        )
+    if out is not None:
+        _write(rows, Path(out), "generalisation")
+    return rows
+
+
+# ---------------------------------------------------------------------- figures
+def _plot_margins(rows: list[dict], path: Path, road: str) -> None:
+    from descent_env.render import _pyplot
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+    for m in sorted({r["lateral_margin_m"] for r in rows}):
+        sub = sorted((r for r in rows if r["lateral_margin_m"] == m), key=lambda r: r["gg_margin_mps2"])
+        d = [r["gg_margin_mps2"] for r in sub]
+        line = ax.plot(d, [r["ocp_time_s"] for r in sub], "o-", label=f"OCP, lateral {m:g} m")[0]
+        if "time_s" in sub[0]:
+            ax.plot(
+                d,
+                [np.nan if r["time_s"] is None else r["time_s"] for r in sub],
+                "s--",
+                color=line.get_color(),
+                label=f"{sub[0]['controller']}, lateral {m:g} m",
+            )
+    ax.set_xlabel("g-g margin δ [m/s²]")
+    ax.set_ylabel("time [s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(f"{road}: what safety margins cost")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _plot_robustness(rows: list[dict], path: Path, road: str, plan_mu: float) -> None:
+    from descent_env.render import _pyplot
+
+    plt = _pyplot()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
+    for label in dict.fromkeys(r["controller"] for r in rows):
+        sub = sorted((r for r in rows if r["controller"] == label), key=lambda r: r["mu"])
+        mu = [r["mu"] for r in sub]
+        a.plot(mu, [r["finish_rate"] for r in sub], "o-", label=label)
+        b.plot(mu, [np.nan if r["time_loss_s"] is None else r["time_loss_s"] for r in sub], "o-", label=label)
+    for ax, title in ((a, "finish rate"), (b, "time lost to the OCP at the true μ [s]")):
+        ax.axvline(plan_mu, color="0.5", ls=":", lw=0.8)
+        ax.set_xlabel("true μ")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+    a.legend(fontsize=7)
+    fig.suptitle(f"{road}: planned / trained at μ = {plan_mu:g}")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,234 @@
+"""Training SB3 agents on the descent: PPO, SAC, TD3 with the defaults of
+:mod:`baselines.hyperparams`, an EvalCallback on a held-out road, checkpoints, CSV (and
+TensorBoard, when installed) logs and a progress bar; and loading them back.
+
+A run's folder holds ``model.zip``, ``meta.json`` (algorithm, hyperparameter version, the
+env's keyword arguments and observation layout, budget, seed, wall time), ``progress.csv``
+(SB3's logger) and its ``learning_curve.png``, ``eval/evaluations.npz`` (the held-out
+road's returns over training),
+``best/best_model.zip`` and ``checkpoints/``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.hyperparams import VERSION, algo_defaults
+from baselines.vec_env import make_vec_env
+from descent_env.params import RiderBike
+
+META = "meta.json"
+
+
+def _algo_class(name: str):
+    from stable_baselines3 import PPO, SAC, TD3
+
+    return {"ppo": PPO, "sac": SAC, "td3": TD3}[name]
+
+
+def env_kwargs_to_json(kwargs: dict[str, Any]) -> dict[str, Any]:
+    out = dict(kwargs)
+    if isinstance(out.get("rider"), RiderBike):
+        out["rider"] = {"RiderBike": out["rider"].as_dict()}
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in out.items()}
+
+
+def env_kwargs_from_json(kwargs: dict[str, Any]) -> dict[str, Any]:
+    out = dict(kwargs)
+    if isinstance(out.get("rider"), dict):
+        out["rider"] = RiderBike(**out["rider"]["RiderBike"])
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in out.items()}
+
+
+def train(
+    road: str,
+    algo: str,
+    timesteps: int,
+    seed: int,
+    out: str | Path,
+    env_kwargs: dict[str, Any] | None = None,
+    eval_road: str | None = "procedural",
+    eval_freq_steps: int = 50_000,
+    eval_episodes: int = 3,
+    n_envs: int | None = None,
+    progress_bar: bool = True,
+    overrides: dict[str, Any] | None = None,
+) -> Path:
+    """Train ``algo`` on ``road`` for ``timesteps`` env steps; returns the run's folder.
+
+    ``env_kwargs``: :class:`~descent_env.env.EnvConfig` fields (e.g. ``mu_range`` for domain
+    randomisation, ``procedural=True`` to train on random roads). ``eval_road``: the held-out
+    road of the EvalCallback ("procedural" draws fixed random descents; None: no eval).
+    ``overrides``: SB3 keyword arguments replacing the defaults."""
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    spec = algo_defaults(algo)
+    kwargs = {**spec["kwargs"], **(overrides or {})}
+    n = int(n_envs or spec["n_envs"])
+    if timesteps < 1:
+        raise ValueError(f"train: timesteps must be >= 1, got {timesteps}")
+    env_kwargs = {"road": road, **(env_kwargs or {})}
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    vec = make_vec_env(n, seed=seed, **env_kwargs)
+    if spec["normalize_reward"]:
+        vec = VecNormalize(vec, norm_obs=False, norm_reward=True, gamma=kwargs["gamma"])
+    if algo == "ppo":  # a rollout of n_steps per rider; keep the batch a divisor of it
+        kwargs["batch_size"] = min(kwargs["batch_size"], kwargs["n_steps"] * n)
+    model = _algo_class(algo)("MlpPolicy", vec, seed=seed, verbose=0, device="cpu", **kwargs)
+    formats = ["csv"]
+    try:
+        import tensorboard  # noqa: F401
+
+        formats.append("tensorboard")
+    except ImportError:
+        pass
+    model.set_logger(configure(str(folder), formats))
+    callbacks = [CheckpointCallback(max(eval_freq_steps // n, 1), str(folder / "checkpoints"), "model")]
+    if eval_road is not None:
+        held_out = (
+            {**env_kwargs, "road": "l218-like", "procedural": True}
+            if eval_road == "procedural"
+            else {**env_kwargs, "road": eval_road, "procedural": False}
+        )
+        eval_vec = make_vec_env(1, seed=10_000 + seed, **held_out)
+        if spec["normalize_reward"]:
+            eval_vec = VecNormalize(eval_vec, norm_obs=False, norm_reward=False, training=False)
+        callbacks.append(
+            EvalCallback(
+                eval_vec,
+                n_eval_episodes=eval_episodes,
+                eval_freq=max(eval_freq_steps // n, 1),
+                log_path=str(folder / "eval"),
+                best_model_save_path=str(folder / "best"),
+                deterministic=True,
+            )
+        )
+    obs_dim = int(vec.observation_space.shape[0])
+    meta = {
+        "algo": algo,
+        "hyperparams_version": VERSION,
+        "sb3_kwargs": {k: v for k, v in kwargs.items() if k != "policy_kwargs"}
+        | {
+            "policy_kwargs": {
+                k: list(v) if isinstance(v, tuple) else v for k, v in kwargs["policy_kwargs"].items()
+            }
+        },
+        "n_envs": n,
+        "env_kwargs": env_kwargs_to_json(env_kwargs),
+        "observation_dim": obs_dim,
+        "action_scale_mps2": [
+            vec.get_attr("config")[0].ax_scale_mps2,
+            vec.get_attr("config")[0].ay_scale_mps2,
+        ],
+        "timesteps": int(timesteps),
+        "seed": seed,
+        "eval_road": eval_road,
+    }
+    (folder / META).write_text(json.dumps(meta, indent=2))  # now: checkpoints load during training
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=int(timesteps), callback=callbacks, progress_bar=progress_bar)
+    wall = time.perf_counter() - t0
+    model.save(folder / "model.zip")
+    meta |= {"train_wall_s": round(wall, 2), "steps_per_s": round(timesteps / wall, 1)}
+    (folder / META).write_text(json.dumps(meta, indent=2))
+    plot_learning_curves([folder], folder / "learning_curve.png")
+    vec.close()
+    return folder
+
+
+@dataclass
+class Agent:
+    """A trained policy and what it was trained on."""
+
+    model: Any
+    meta: dict[str, Any]
+    path: Path
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        action, _ = self.model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)
+        return np.asarray(action, dtype=np.float32)
+
+    def check_env(self, env) -> None:
+        """A clear error when ``env``'s observations are not laid out as in training."""
+        dim = int(env.observation_space.shape[0])
+        if dim != self.meta["observation_dim"]:
+            preview = self.meta["env_kwargs"].get("preview_m", "the default preview")
+            raise ValueError(
+                f"{self.path}: the model was trained on observations of {self.meta['observation_dim']} "
+                f"values (preview {preview}); this env gives {dim}"
+            )
+        scale = [env.config.ax_scale_mps2, env.config.ay_scale_mps2]
+        if self.meta.get("action_scale_mps2") != scale:
+            raise ValueError(
+                f"{self.path}: the model's actions mean {self.meta.get('action_scale_mps2')} m/s² "
+                f"(a_x, a_y) at 1; this env's mean {scale}"
+            )
+
+
+def load_agent(path: str | Path) -> Agent:
+    """A model saved by :func:`train`: its folder, or the ``.zip`` inside it."""
+    path = Path(path)
+    folder = path if path.is_dir() else path.parent
+    if path.is_dir():
+        zip_path = next(
+            (folder / z for z in ("model.zip", "best_model.zip") if (folder / z).is_file()),
+            folder / "model.zip",
+        )
+    else:
+        zip_path = path
+    if not zip_path.is_file():
+        raise FileNotFoundError(f"{zip_path}: no such model file")
+    meta_path = folder / META
+    if not meta_path.is_file() and folder.name in ("best", "checkpoints"):
+        meta_path = folder.parent / META
+    if not meta_path.is_file():
+        raise FileNotFoundError(f"{meta_path}: the model's meta.json (written by descent train) is missing")
+    meta = json.loads(meta_path.read_text())
+    if meta.get("hyperparams_version") != VERSION:
+        raise ValueError(
+            f"{meta_path}: trained with hyperparameter version {meta.get('hyperparams_version')}, "
+            f"this code is version {VERSION}"
+        )
+    model = _algo_class(meta["algo"]).load(zip_path, device="cpu")
+    if int(model.observation_space.shape[0]) != meta["observation_dim"]:
+        raise ValueError(f"{zip_path}: observation size differs from {meta_path}")
+    return Agent(model, meta, zip_path)
+
+
+def plot_learning_curves(runs: list[str | Path], path: str | Path, optimum_s: float | None = None) -> Path:
+    """Minus the mean episode return (the time, for finished episodes) against the steps
+    of each run's ``progress.csv``, and the held-out evaluations where logged."""
+    import csv
+
+    from descent_env.render import _pyplot
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9, 5), constrained_layout=True)
+    for run in runs:
+        run = Path(run)
+        with (run / "progress.csv").open() as f:
+            rows = [r for r in csv.DictReader(f) if r.get("rollout/ep_rew_mean")]
+        steps = [int(float(r["time/total_timesteps"])) for r in rows]
+        ax.plot(
+            steps, [-float(r["rollout/ep_rew_mean"]) for r in rows], lw=1.2, label=f"{run.name} (training)"
+        )
+    if optimum_s is not None:
+        ax.axhline(optimum_s, color="k", ls="--", lw=1, label=f"OCP optimum {optimum_s:.1f} s")
+    ax.set_yscale("log")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("− mean episode return [s] (crash penalties included)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -1,0 +1,83 @@
+"""Rollouts, the comparison table and the studies, with known answers: the optimum's row
+is the OCP's, its replay comes within 1 %, margins and lower friction never make the
+optimum faster, a planner that knows μ finishes everywhere."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from baselines.compare import compare
+from baselines.controllers import make_controller, solve_for_env
+from baselines.executor import LocalExecutor
+from baselines.rollout import rollout, summarise
+from baselines.studies import margins_study, robustness_study, rollout_task
+from descent_env.env import DescentEnv
+
+
+def test_compare_rows_against_the_optimum(tmp_path) -> None:
+    result = compare("l218-like", ["heuristic", "ocp"], out=tmp_path)
+    rows = {r["controller"]: r for r in result["rows"]}
+    best = solve_for_env(DescentEnv(road="l218-like")).time_s
+    assert rows["OCP optimum"]["time_s"] == pytest.approx(best, abs=1e-3)
+    replay, heuristic = rows["ocp"], rows["heuristic"]
+    assert replay["finish_rate"] == 1.0 and 0 <= replay["gap_pct"] < 1.0  # the replay check of issue 5
+    assert heuristic["finish_rate"] == 1.0 and heuristic["gap_pct"] > 5.0  # a cautious rider is slower
+    assert heuristic["gap_pct"] == pytest.approx(100 * (heuristic["time_s"] / best - 1), abs=0.01)
+    assert json.loads((tmp_path / "compare.json").read_text())["rows"][0]["controller"] == "OCP optimum"
+    assert (tmp_path / "speed.png").exists() and (tmp_path / "compare.csv").exists()
+
+
+def test_rollout_reports_the_episode_and_its_end() -> None:
+    env = DescentEnv(road="redebus")
+    (row,) = rollout(env, make_controller("heuristic", env), 1, seed=0, trace=True)
+    assert row["finished"] and not row["crashed"]
+    assert row["return"] == pytest.approx(-row["time_s"], rel=1e-9)  # the return is minus the time
+    assert row["trace"]["s_m"][-1] == pytest.approx(env.road.length_m)
+    s = summarise([row, {**row, "finished": False, "crashed": True}])
+    assert s["finish_rate"] == 0.5 and s["mean_time_s"] == pytest.approx(row["time_s"])
+
+
+def test_margins_cost_time() -> None:
+    rows = margins_study(
+        "redebus", gg_margins_mps2=(0.0, 1.2), lateral_margins_m=(0.0, 0.5), executor=LocalExecutor(1)
+    )
+    t = {(r["gg_margin_mps2"], r["lateral_margin_m"]): r["ocp_time_s"] for r in rows}
+    assert t[(0.0, 0.0)] < t[(1.2, 0.0)] < t[(1.2, 0.5)]
+    assert t[(0.0, 0.0)] < t[(0.0, 0.5)] < t[(1.2, 0.5)]
+    assert all(r["ocp_cost_s"] >= 0 for r in rows)
+
+
+def test_robustness_against_the_true_friction(tmp_path) -> None:
+    rows = robustness_study(
+        "l218-like",
+        {"open loop": "ocp-open", "re-solved": "ocp-resolve"},
+        mus=(0.6, 0.75, 0.9),
+        executor=LocalExecutor(1),
+        out=tmp_path,
+    )
+    by = {(r["controller"], r["mu"]): r for r in rows}
+    optimal = [by[("re-solved", mu)]["optimal_time_s"] for mu in (0.6, 0.75, 0.9)]
+    assert optimal[0] > optimal[1] > optimal[2]  # more grip, faster
+    for mu in (0.6, 0.75, 0.9):  # knowing μ, the replay finishes near the optimum
+        r = by[("re-solved", mu)]
+        assert r["finish_rate"] == 1.0 and 0 <= r["time_loss_s"] < 0.01 * r["optimal_time_s"]
+    # the plan for μ = 0.75 asks for grip that μ = 0.6 does not have: the envelope clips it,
+    # and open loop the rider cannot stay on the line
+    assert by[("open loop", 0.6)]["finish_rate"] == 0.0
+    assert (tmp_path / "robustness.png").exists()
+
+
+def test_local_processes_and_ray_give_the_serial_results() -> None:
+    tasks = [{"env_kwargs": {"road": "redebus"}, "controller": "heuristic", "seed": k} for k in range(2)]
+    serial = LocalExecutor(1).map(rollout_task, tasks)
+    assert LocalExecutor(2).map(rollout_task, tasks) == serial
+    ray = pytest.importorskip("ray")
+    from baselines.executor import RayExecutor
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        assert RayExecutor().map(rollout_task, tasks) == serial
+    finally:
+        ray.shutdown()

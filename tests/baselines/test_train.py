@@ -1,0 +1,87 @@
+"""Training smoke tests with tiny budgets: the files, a reload that acts the same, errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from baselines.controllers import make_controller
+from baselines.train import load_agent, train
+from descent_env.env import DescentEnv
+
+
+@pytest.fixture(scope="module")
+def ppo_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ppo")
+    return train(
+        "redebus",
+        "ppo",
+        512,
+        3,
+        out,
+        eval_road="redebus",
+        eval_freq_steps=256,
+        eval_episodes=1,
+        n_envs=2,
+        progress_bar=False,
+        overrides={"n_steps": 128, "batch_size": 64, "n_epochs": 2},
+    )
+
+
+def test_a_run_writes_its_files_and_reloads_to_the_same_actions(ppo_run) -> None:
+    from stable_baselines3 import PPO
+
+    meta = json.loads((ppo_run / "meta.json").read_text())
+    assert meta["algo"] == "ppo" and meta["timesteps"] == 512 and meta["observation_dim"] == 88
+    assert (ppo_run / "progress.csv").stat().st_size > 0
+    evals = np.load(ppo_run / "eval" / "evaluations.npz")
+    assert len(evals["timesteps"]) >= 1 and (evals["results"] < 0).all()  # returns are minus times
+    assert list((ppo_run / "checkpoints").glob("model_*_steps.zip"))
+    agent = load_agent(ppo_run)
+    raw = PPO.load(ppo_run / "model.zip", device="cpu")
+    env = DescentEnv(road="redebus")
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        a = agent.act(obs)
+        np.testing.assert_array_equal(a, raw.predict(obs, deterministic=True)[0])
+        obs, *_ = env.step(a)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_algorithms_train(tmp_path, algo) -> None:
+    path = train(
+        "redebus",
+        algo,
+        300,
+        0,
+        tmp_path,
+        eval_road=None,
+        n_envs=2,
+        progress_bar=False,
+        overrides={"learning_starts": 100, "buffer_size": 1000, "batch_size": 32},
+    )
+    assert load_agent(path).meta["algo"] == algo
+
+
+def test_bad_models_and_algorithms(ppo_run, tmp_path) -> None:
+    other_layout = DescentEnv(road="redebus", preview_m=(0.0, 50.0))
+    with pytest.raises(ValueError, match="trained on observations of 88 values"):
+        make_controller(f"sb3:{ppo_run}", other_layout)
+    with pytest.raises(FileNotFoundError, match="no such model file"):
+        load_agent(tmp_path / "missing.zip")
+    (tmp_path / "model.zip").write_bytes((ppo_run / "model.zip").read_bytes())
+    with pytest.raises(FileNotFoundError, match="meta.json"):
+        load_agent(tmp_path)
+    with pytest.raises(ValueError, match="unknown algorithm 'a2c'"):
+        train("redebus", "a2c", 10, 0, tmp_path / "x")
+    with pytest.raises(ValueError, match="unknown controller"):
+        make_controller("mpc", other_layout)
+
+
+def test_train_cli_rejects_an_unknown_algorithm(tmp_path, capsys) -> None:
+    from descent_env.cli import main
+
+    assert main(["train", "redebus", "--algo", "dqn", "--timesteps", "10", "--out", str(tmp_path)]) == 2
+    assert "unknown algorithm 'dqn'" in capsys.readouterr().err

@@ -1,0 +1,47 @@
+"""The SB3 vector env equals the scalar env rider for rider, resets included."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baselines.vec_env import DescentSB3VecEnv, make_vec_env
+from descent_env.env import DescentEnv
+
+
+def test_sb3_vec_env_matches_the_scalar_env_through_a_crash_and_reset() -> None:
+    vec = DescentSB3VecEnv(3, seed=7, road="redebus", mu_range=(0.6, 0.9))
+    singles = [DescentEnv(road="redebus", mu_range=(0.6, 0.9)) for _ in range(3)]
+    obs = vec.reset()
+    for i, env in enumerate(singles):
+        o, _ = env.reset(seed=7 + i)
+        np.testing.assert_allclose(obs[i], o, atol=1e-6)
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(400):
+        a = rng.uniform(-1, 1, (3, 2)).astype(np.float32)
+        vec.step_async(a)
+        obs, reward, done, infos = vec.step_wait()
+        for i, env in enumerate(singles):
+            o, r, term, trunc, _ = env.step(a[i])
+            assert reward[i] == np.float32(r)
+            assert done[i] == (term or trunc)
+            if done[i]:
+                ended += 1
+                np.testing.assert_allclose(infos[i]["terminal_observation"], o, atol=1e-6)
+                assert infos[i]["episode"]["r"] < 0
+                # the vector env resets at once; the scalar one from its own generator
+                env.reset()
+                assert vec.core._y[i, 2] == env._state[2] and vec.core._s[i] == env._s
+                assert vec.core._mu[i] == env.envelope.rider.mu
+            else:
+                np.testing.assert_allclose(obs[i], o, atol=1e-6)
+    assert ended > 0  # random actions crash: the reset path was exercised
+
+
+def test_make_vec_env_falls_back_to_monitored_envs_for_procedural_roads() -> None:
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    assert isinstance(make_vec_env(2, seed=0, road="redebus"), DescentSB3VecEnv)
+    vec = make_vec_env(2, seed=0, procedural=True, procedural_length_m=400.0)
+    assert isinstance(vec, DummyVecEnv)
+    assert vec.reset().shape == (2, vec.observation_space.shape[0])
