@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -52,6 +53,7 @@ class EnvConfig:
     preview_noise: float = 0.0  # std of Gaussian noise on the (scaled) preview, noisy road data
     procedural: bool = False  # a new random road (road_synthetic.procedural_road) every episode
     procedural_length_m: float = 1500.0
+    procedural_pool: int = 0  # > 0: draw among this many seeded roads, each built once (fast resets)
 
 
 class DescentEnv(gym.Env):
@@ -84,7 +86,9 @@ class DescentEnv(gym.Env):
     slower than any finish).
 
     ``procedural=True`` draws a new random descent (``procedural_road``) every episode from
-    the env's seeded generator (the id ``descent_env/Descent-procedural-v0``).
+    the env's seeded generator (the id ``descent_env/Descent-procedural-v0``);
+    ``procedural_pool=K`` draws among K fixed seeds instead, each road built once per
+    process (building one takes longer than a short episode: this is for training).
 
     ## Starting State
     s = 0 (or uniform along the road with ``random_start``), n = n0, χ = 0, v = v0. With
@@ -162,7 +166,12 @@ class DescentEnv(gym.Env):
         super().reset(seed=seed)
         cfg = self.config
         if cfg.procedural:
-            self.road = procedural_road(int(self.np_random.integers(2**31)), cfg.procedural_length_m)
+            seed = int(self.np_random.integers(cfg.procedural_pool or 2**31))
+            self.road = (
+                _pooled_road(seed, cfg.procedural_length_m)
+                if cfg.procedural_pool
+                else procedural_road(seed, cfg.procedural_length_m)
+            )
             self.max_steps = cfg.max_steps or int(4 * self.road.length_m / cfg.ds_m) + 10
         s0 = float(self.np_random.uniform(0, 0.8 * self.road.length_m)) if cfg.random_start else 0.0
         self._s = s0
@@ -305,6 +314,11 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         mu = self._mu if self.config.mu_range is not None else None
         rng = self._rngs[0] if self.config.preview_noise > 0 else None
         return observe(self.road, self.envelope, self.config, self.single.preview, self._s, self._y, mu, rng)
+
+
+@functools.lru_cache(maxsize=1024)
+def _pooled_road(seed: int, length_m: float) -> Road:
+    return procedural_road(seed, length_m)
 
 
 # ---------------------------------------------------------------------- the array core

@@ -227,3 +227,14 @@ def test_procedural_roads_are_seeded_and_plausible(envelopes) -> None:
 
     with pytest.raises(ValueError, match="procedural"):
         DescentVectorEnv(num_envs=2, procedural=True)
+
+
+def test_a_procedural_pool_reuses_its_seeded_roads() -> None:
+    from descent_env.env import DescentEnv
+
+    env = DescentEnv(procedural=True, procedural_pool=3)
+    lengths = set()
+    for k in range(12):
+        env.reset(seed=k)
+        lengths.add(round(env.road.length_m, 6))
+    assert 1 < len(lengths) <= 3  # draws among the pool's three roads
