@@ -36,7 +36,7 @@ def local_to_latlon(
     a millimetre over tens of kilometres after three rounds)."""
     x, y = np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float)
     lat0 = np.deg2rad(lat0_deg)
-    lat = lat0 + 0 * y
+    lat = np.full_like(y, lat0)
     for _ in range(3):
         mid = 0.5 * (lat + lat0)
         lat = lat0 + y / (WGS84_A_M * (1 - WGS84_E2) / (1 - WGS84_E2 * np.sin(mid) ** 2) ** 1.5)

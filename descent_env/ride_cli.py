@@ -7,7 +7,7 @@ import json
 
 from descent_env.ride import find_runs, map_to_road
 from descent_env.roads import BUNDLED, load_road
-from descent_env.track import read_gpx
+from descent_env.track import read_ride
 
 
 def ride_commands(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
@@ -21,7 +21,7 @@ def ride_commands(sub: argparse._SubParsersAction) -> argparse._SubParsersAction
 
 def add_ride_arguments(p: argparse.ArgumentParser) -> None:
     """The ride, road, gates and offset arguments shared by the ``ride`` commands."""
-    p.add_argument("ride", help="a GPX file with timestamps")
+    p.add_argument("ride", help="a GPX or FIT file with timestamps")
     p.add_argument("--road", required=True, help=f"bundled name ({', '.join(BUNDLED)}) or a road file")
     p.add_argument("--start-m", type=float, default=None, help="start gate s (default 10 m)")
     p.add_argument("--end-m", type=float, default=None, help="finish gate s (default 10 m before the end)")
@@ -43,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _runs(args: argparse.Namespace) -> int:
     road = load_road(args.road)
     start, end = gates(args, road)
-    mapped = map_to_road(road, read_gpx(args.ride), args.max_offset_m)
+    mapped = map_to_road(road, read_ride(args.ride), args.max_offset_m)
     runs = find_runs(mapped, start, end)
     out = {
         "road": road.name,

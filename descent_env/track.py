@@ -142,6 +142,50 @@ def read_gpx(path: str | Path) -> Track:
     return Track(where, lat, lon, ele, time, (float(lat[0]), float(lon[0])), tuple(notes))
 
 
+def read_fit(path: str | Path) -> Track:
+    """The ``record`` messages of a FIT activity (Garmin, Wahoo, ...) that carry a position,
+    in file order: latitude/longitude from semicircles, (enhanced) altitude, timestamps."""
+    import fitdecode
+
+    path = Path(path)
+    where = str(path)
+    if not path.is_file():
+        raise RoadDataError(where, "file", "cannot be read (no such file)")
+    lat, lon, ele, stamps = [], [], [], []
+    try:
+        with fitdecode.FitReader(str(path), check_crc=fitdecode.CrcCheck.RAISE,
+                                 error_handling=fitdecode.ErrorHandling.RAISE) as fit:  # fmt: skip
+            for frame in fit:
+                if not (isinstance(frame, fitdecode.FitDataMessage) and frame.name == "record"):
+                    continue
+                values = {f.name: f.value for f in frame.fields}
+                if values.get("position_lat") is None or values.get("position_long") is None:
+                    continue  # a record without a fix (indoors, before the first fix)
+                lat.append(values["position_lat"] * 180.0 / 2**31)
+                lon.append(values["position_long"] * 180.0 / 2**31)
+                alt = values.get("enhanced_altitude", values.get("altitude"))
+                ele.append(np.nan if alt is None else float(alt))
+                t = values.get("timestamp")
+                stamps.append(np.nan if t is None else t.timestamp())
+    except fitdecode.FitError as e:
+        raise RoadDataError(where, "fit", f"not a valid FIT file ({e})") from None
+    if not lat:
+        raise RoadDataError(where, "record", "no record with a position in the FIT file")
+    time = np.asarray(stamps, dtype=float)
+    if np.isfinite(time).all():
+        time = time - time.min()
+    else:
+        time = np.full(len(lat), np.nan)
+    lat_a, lon_a = np.asarray(lat), np.asarray(lon)
+    _check_latlon(lat_a, lon_a, where, "record")
+    return Track(where, lat_a, lon_a, np.asarray(ele), time, (float(lat_a[0]), float(lon_a[0])))
+
+
+def read_ride(path: str | Path) -> Track:
+    """A recorded ride: GPX, or FIT by its extension."""
+    return read_fit(path) if Path(path).suffix.lower() == ".fit" else read_gpx(path)
+
+
 def write_gpx(track: Track, path: str | Path, start_utc: str = "2026-01-01T00:00:00+00:00") -> Path:
     """``track`` as a GPX 1.1 track (times from ``start_utc`` where the track has them),
     readable back by :func:`read_gpx`: for synthetic rides and exports."""

@@ -46,13 +46,13 @@ def _analyse(args: argparse.Namespace) -> int:
     from descent_env.envelope import Envelope
     from descent_env.ride import find_runs, map_to_road
     from descent_env.roads import load_road
-    from descent_env.track import read_gpx
+    from descent_env.track import read_ride
     from ocp.ride_analysis import analyse_run
 
     road = load_road(args.road)
     rider = preset(args.preset) if args.mu is None else replace(preset(args.preset), mu=args.mu)
     start, end = gates(args, road)
-    mapped = map_to_road(road, read_gpx(args.ride), args.max_offset_m)
+    mapped = map_to_road(road, read_ride(args.ride), args.max_offset_m)
     runs = find_runs(mapped, start, end)
     if not runs:
         where = f"no downhill pass from s = {start:g} m to {end:g} m on {road.name}"
