@@ -1,6 +1,6 @@
 """The README's RL results: trained agents against the OCP optimum.
 
-    python benchmarks/bench_baselines.py --train runs/   # train the agents first (~8 min each, 2 cores)
+    python benchmarks/bench_baselines.py --train runs/   # train the agents first (~11 min each, 2 cores)
     python benchmarks/bench_baselines.py --runs runs/    # only evaluate existing runs
 
 Trains (with ``--train``) PPO on l218-like for 2 M steps with seeds 0 and 1, and seed 0 with μ
