@@ -149,7 +149,7 @@ def _rollout(args: argparse.Namespace) -> int:
 
     env = DescentEnv(road=args.road, rider=_rider(args))
     rows = rollout(env, make_controller(args.controller, env), args.episodes, args.seed)
-    out = {"road": env.road.name, "controller": args.controller, "episodes": rows, **summarise(rows)}
+    out = {"road": env.road.name, "controller": args.controller, **summarise(rows), "per_episode": rows}
     if args.json:
         print(json.dumps(out, indent=2))
     else:

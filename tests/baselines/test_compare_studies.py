@@ -81,3 +81,14 @@ def test_local_processes_and_ray_give_the_serial_results() -> None:
         assert RayExecutor().map(rollout_task, tasks) == serial
     finally:
         ray.shutdown()
+
+
+def test_rollout_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
+    from descent_env.cli import main
+
+    assert main(["rollout", "redebus", "--controller", "heuristic", "--episodes", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["episodes"] == 2 and len(out["per_episode"]) == 2 and out["finish_rate"] == 1.0
+    assert out["mean_time_s"] == pytest.approx(out["per_episode"][0]["time_s"])
+    assert main(["rollout", "redebus", "--controller", "sb3:/no/such/run"]) == 2
+    assert "no such model file" in capsys.readouterr().err
