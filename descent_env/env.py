@@ -332,14 +332,16 @@ def road_loads(road: Road, s, n, chi, v) -> Loads:
 
 
 def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np.ndarray, actions: np.ndarray,
-            mu: np.ndarray | None) -> dict[str, np.ndarray]:  # fmt: skip
+            mu: np.ndarray | None, end_m: np.ndarray | None = None) -> dict[str, np.ndarray]:  # fmt: skip
     """One step of N riders at arc lengths s (N,) in states y (N, 4) = (n, χ, v, t) under
-    actions (N, 2) in [-1, 1]: clip onto the envelope, RK4 over Δs, rewards, ends."""
+    actions (N, 2) in [-1, 1]: clip onto the envelope, RK4 over Δs, rewards, ends.
+    ``end_m``: each rider's finish line (default the road's end)."""
     a = np.clip(actions, -1.0, 1.0)
     ax_req, ay_req = a[:, 0] * cfg.ax_scale_mps2, a[:, 1] * cfg.ay_scale_mps2
     loads = road_loads(road, s, y[:, 0], y[:, 1], y[:, 2])
     ax, ay, clipped, usage = envelope.clip_and_usage(ax_req, ay_req, loads, cfg.gg_margin_mps2, mu)
-    ds = np.minimum(cfg.ds_m, road.length_m - s)
+    end = road.length_m if end_m is None else end_m
+    ds = np.minimum(cfg.ds_m, end - s)
     with np.errstate(all="ignore"):
         y_new = rk4(y, s, ds, cfg.substeps, ax, ay, road)
     s_new = s + ds
@@ -349,11 +351,11 @@ def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np
     with np.errstate(invalid="ignore"):
         crashed = ~finite | (n > wl) | (n < -wr) | (np.abs(chi) >= np.deg2rad(85))
         stalled = ~crashed & (v < cfg.stall_mps)
-    finished = ~(crashed | stalled) & (s_new >= road.length_m - 1e-9)
+    finished = ~(crashed | stalled) & (s_new >= end - 1e-9)
     ended_early = crashed | stalled
     y_new = np.where(finite[:, None], y_new, y)
     dt = np.maximum(y_new[:, 3] - y[:, 3], 0.0)
-    penalty = np.where(ended_early, (road.length_m - s_new) / cfg.slow_reference_mps, 0.0)
+    penalty = np.where(ended_early, (end - s_new) / cfg.slow_reference_mps, 0.0)
     return {
         "y": y_new, "s": s_new, "reward": -dt - penalty,
         "requested_mps2": np.stack([ax_req, ay_req], axis=1), "applied_mps2": np.stack([ax, ay], axis=1),
@@ -363,8 +365,10 @@ def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np
 
 
 def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray, s: np.ndarray, y: np.ndarray,
-            mu: np.ndarray | None, rng: np.random.Generator | None) -> np.ndarray:  # fmt: skip
-    """Observations (N, 8 + 5 P) of N riders (see the env card)."""
+            mu: np.ndarray | None, rng: np.random.Generator | None, start_m: np.ndarray | None = None,
+            end_m: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """Observations (N, 8 + 5 P) of N riders (see the env card); ``start_m``/``end_m``:
+    each rider's start and finish (default the road's ends) for the progress entry."""
     n, chi, v = y[:, 0], y[:, 1], y[:, 2]
     pitch, bank, ox, oy, oz, wl, wr = np.moveaxis(road.sample(s, _HERE), -1, 0)
     loads = Loads.on_road(np.maximum(v, 0.1), pitch, bank, chi, n, ox, oy, oz)
@@ -372,12 +376,16 @@ def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray,
     m = None if mu is None else mu[:, None]
     loads4 = Loads(*(np.asarray(getattr(loads, k))[:, None] for k in ("v_mps", "g_x", "g_y", "g_z", "a_z")))
     reach = envelope.radius(alphas[None, :], loads4, cfg.gg_margin_mps2, m)
-    ahead = road.sample(s[:, None] + preview[None, :], _AHEAD) * _AHEAD_SCALE  # (N, P, 5)
+    at = s[:, None] + preview[None, :]
+    if end_m is not None:  # as a lone road's preview, held at its end
+        at = np.minimum(at, end_m[:, None])
+    ahead = road.sample(at, _AHEAD) * _AHEAD_SCALE  # (N, P, 5)
     ahead = np.swapaxes(ahead, 1, 2).reshape(len(s), -1)
     if cfg.preview_noise > 0 and rng is not None:
         ahead = ahead + rng.normal(0.0, cfg.preview_noise, ahead.shape)
     lateral = (2 * n - (wl - wr)) / (wl + wr)
-    head = np.column_stack([lateral, chi / (np.pi / 2), v / 20.0, reach / GRAVITY_MPS2, s / road.length_m])
+    progress = s / road.length_m if start_m is None else (s - start_m) / (end_m - start_m)
+    head = np.column_stack([lateral, chi / (np.pi / 2), v / 20.0, reach / GRAVITY_MPS2, progress])
     obs = np.concatenate([head, ahead], axis=1)
     return np.clip(np.nan_to_num(obs), -OBS_BOUND, OBS_BOUND).astype(np.float32)
 

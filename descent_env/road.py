@@ -304,6 +304,26 @@ class Road:
         }
 
 
+def concatenate(roads: list[Road], name: str, spacing_m: float = 1.0) -> tuple[Road, np.ndarray, np.ndarray]:
+    """Roads end to end on one uniform grid, each resampled at ``spacing_m`` (and cut to a
+    whole number of steps): the joined road and each road's start and end s. The cell
+    between two roads joins unrelated ends, so nothing may cross it: riders on road k start
+    at its start and finish at its end (what :class:`baselines.vec_env` does with a pool of
+    procedural roads, to batch riders on different roads)."""
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in _ARRAY_FIELDS}
+    starts, ends, s0 = [], [], 0.0
+    for road in roads:
+        local = np.arange(int(np.floor(road.length_m / spacing_m + 1e-9)) + 1) * spacing_m
+        for k in _ARRAY_FIELDS[1:]:
+            parts[k].append(road.interp(road.s_m[0] + local, k))
+        parts["s_m"].append(s0 + local)
+        starts.append(s0)
+        ends.append(s0 + local[-1])
+        s0 += local[-1] + spacing_m
+    joined = Road(name=name, **{k: np.concatenate(v) for k, v in parts.items()})
+    return joined, np.array(starts), np.array(ends)
+
+
 def tangent_vector(heading: np.ndarray, pitch: np.ndarray) -> np.ndarray:
     """R·e_x for R = Rz(θ)Ry(ϑ)Rx(γ): (cos θ cos ϑ, sin θ cos ϑ, −sin ϑ)."""
     heading, pitch = np.asarray(heading), np.asarray(pitch)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from baselines.vec_env import DescentSB3VecEnv, make_vec_env
 from descent_env.env import DescentEnv
@@ -45,3 +46,36 @@ def test_make_vec_env_falls_back_to_monitored_envs_for_procedural_roads() -> Non
     vec = make_vec_env(2, seed=0, procedural=True, procedural_length_m=400.0)
     assert isinstance(vec, DummyVecEnv)
     assert vec.reset().shape == (2, vec.observation_space.shape[0])
+
+
+def test_pooled_procedural_riders_match_the_scalar_env_on_their_roads() -> None:
+    """Riders batched on a pool of procedural roads: each rider draws the road a scalar env
+    with the same pool and seed draws, and rides it the same (the pool's joined road is
+    resampled on a 1 m grid: agreement to the interpolation, not bit for bit)."""
+    from baselines.vec_env import PooledRoadsVecEnv
+
+    kw = {"procedural": True, "procedural_pool": 5, "procedural_length_m": 600.0}
+    vec = make_vec_env(2, seed=3, **kw)
+    assert isinstance(vec, PooledRoadsVecEnv)
+    singles = [DescentEnv(**kw) for _ in range(2)]
+    obs = vec.reset()
+    for i, env in enumerate(singles):
+        o, _ = env.reset(seed=3 + i)
+        assert vec._end[i] - vec._start[i] == pytest.approx(env.road.length_m, abs=1.0)
+        np.testing.assert_allclose(obs[i], o, atol=2e-3)
+    a = np.tile(np.array([[0.1, 0.0]], dtype=np.float32), (2, 1))  # no steering: a crash
+    ended = [False, False]
+    for _ in range(200):
+        vec.step_async(a)
+        obs, reward, done, _ = vec.step_wait()
+        for i, env in enumerate(singles):
+            if ended[i]:
+                continue
+            o, r, term, trunc, _ = env.step(a[i])
+            assert done[i] == (term or trunc)
+            # a crash costs the distance to go at 2 m/s; the pooled road ends up to 1 m short
+            assert reward[i] == pytest.approx(r, rel=1e-3, abs=0.5 if done[i] else 0.0)
+            ended[i] = bool(done[i])
+            if not done[i]:
+                np.testing.assert_allclose(obs[i], o, atol=2e-3)
+    assert all(ended)

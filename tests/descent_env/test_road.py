@@ -86,3 +86,18 @@ def test_mirrored_flips_curvature_and_bank_not_pitch() -> None:
     np.testing.assert_allclose(m.bank_rad, -road.bank_rad)
     np.testing.assert_allclose(m.omega_y, road.omega_y, atol=1e-15)
     np.testing.assert_allclose(m.world(m.s_m, 1.0)[:, 1], -road.world(road.s_m, -1.0)[:, 1], atol=1e-9)
+
+
+def test_concatenated_roads_keep_each_road_on_its_stretch() -> None:
+    from descent_env.road import concatenate
+    from descent_env.road_synthetic import procedural_road
+
+    roads = [procedural_road(k, 400.0) for k in range(3)]
+    joined, starts, ends = concatenate(roads, "three")
+    assert starts[0] == 0.0 and (starts[1:] == ends[:-1] + 1.0).all()
+    for road, a, b in zip(roads, starts, ends, strict=True):
+        assert road.length_m - 1.0 < b - a <= road.length_m
+        s = np.linspace(0.0, b - a, 77)
+        for name in ("omega_z", "pitch_rad", "bank_rad", "width_left_m"):
+            # resampled at 1 m: a linear interpolant of one, off by up to 1 % of a step's change
+            np.testing.assert_allclose(joined.interp(a + s, name), road.interp(s, name), atol=5e-4)
