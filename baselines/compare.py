@@ -73,7 +73,7 @@ def compare(
 
 def plot_compare(env: DescentEnv, optimum, traces: dict[str, dict], folder: Path) -> list[Path]:
     """speed.png (v against s), line.png (n against s between the edges), usage.png."""
-    from descent_env.render import _pyplot
+    from descent_env.render import _pyplot, save_figure
 
     plt = _pyplot()
     road = env.road
@@ -97,7 +97,5 @@ def plot_compare(env: DescentEnv, optimum, traces: dict[str, dict], folder: Path
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         ax.set_title(f"{road.name}: controllers against the optimum")
-        paths.append(folder / name)
-        fig.savefig(paths[-1], dpi=100)
-        plt.close(fig)
+        paths.append(save_figure(fig, folder / name))
     return paths

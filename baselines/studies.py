@@ -234,7 +234,7 @@ def generalisation_study(
 
 # ---------------------------------------------------------------------- figures
 def _plot_margins(rows: list[dict], path: Path, road: str) -> None:
-    from descent_env.render import _pyplot
+    from descent_env.render import _pyplot, save_figure
 
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
@@ -255,12 +255,11 @@ def _plot_margins(rows: list[dict], path: Path, road: str) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title(f"{road}: what safety margins cost")
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def _plot_robustness(rows: list[dict], path: Path, road: str, plan_mu: float) -> None:
-    from descent_env.render import _pyplot
+    from descent_env.render import _pyplot, save_figure
 
     plt = _pyplot()
     fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
@@ -276,5 +275,4 @@ def _plot_robustness(rows: list[dict], path: Path, road: str, plan_mu: float) ->
         ax.grid(alpha=0.3)
     a.legend(fontsize=7)
     fig.suptitle(f"{road}: planned / trained at μ = {plan_mu:g}")
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path)

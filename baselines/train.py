@@ -209,7 +209,7 @@ def plot_learning_curves(runs: list[str | Path], path: str | Path, optimum_s: fl
     of each run's ``progress.csv``, and the held-out evaluations where logged."""
     import csv
 
-    from descent_env.render import _pyplot
+    from descent_env.render import _pyplot, save_figure
 
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 5), constrained_layout=True)
@@ -228,7 +228,4 @@ def plot_learning_curves(runs: list[str | Path], path: str | Path, optimum_s: fl
     ax.set_ylabel("− mean episode return [s] (crash penalties included)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
-    path = Path(path)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -22,6 +22,15 @@ def _pyplot():
     return plt
 
 
+def save_figure(fig, path: str | Path, dpi: int = 100) -> Path:
+    """Write ``fig`` to ``path`` (its folder made as needed) and close it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    _pyplot().close(fig)
+    return path
+
+
 def road_edges(road: Road) -> tuple[np.ndarray, np.ndarray]:
     """World coordinates of the left and right edges, each (n, 3)."""
     return road.world(road.s_m, road.width_left_m), road.world(road.s_m, -road.width_right_m)
@@ -67,11 +76,7 @@ def plot_road(road: Road, path: str | Path, points: np.ndarray | None = None) ->
         for g in road.segments:
             ax.axvline(g.s_start_m, color="0.8", lw=0.5)
     axes[-1].set_xlabel("s [m]")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def draw_gg(ax, ax_mps2: np.ndarray, ay_mps2: np.ndarray, label: str | None = None, **style) -> None:
@@ -94,11 +99,7 @@ def plot_gg(curves: list[tuple[str, np.ndarray, np.ndarray]], path: str | Path, 
     if len(curves) > 1:
         ax.legend(fontsize=8)
     ax.set_title(title, fontsize=9)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 class EnvView:

@@ -9,7 +9,7 @@ import numpy as np
 
 from descent_env.envelope import Envelope
 from descent_env.loads import Loads
-from descent_env.render import _pyplot, draw_gg, road_edges
+from descent_env.render import _pyplot, draw_gg, road_edges, save_figure
 from descent_env.road import Road
 from ocp.solution import Solution, node_loads
 
@@ -42,9 +42,7 @@ def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envel
     ax.set_title(f"{sol.road_name}: optimal line, {sol.time_s:.2f} s ({sol.status})")
     ax.set_xlabel("east x [m]")
     ax.set_ylabel("north y [m]")
-    paths.append(folder / "line.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(save_figure(fig, folder / "line.png", dpi=110))
 
     fig, axes = plt.subplots(4, 1, figsize=(11, 9), sharex=True, constrained_layout=True)
     axes[0].plot(sol.s_m, 3.6 * sol.v_mps)
@@ -62,9 +60,7 @@ def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envel
     axes[3].set_xlabel("s [m]")
     for a in axes:
         a.grid(alpha=0.3)
-    paths.append(folder / "profiles.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(save_figure(fig, folder / "profiles.png", dpi=110))
 
     if envelope is not None:
         fig, ax = plt.subplots(figsize=(7, 7), constrained_layout=True)
@@ -77,9 +73,7 @@ def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envel
             draw_gg(ax, bx, by, f"s = {sol.s_m[i]:.0f} m", lw=0.8, alpha=0.7)
         ax.legend(fontsize=7)
         ax.set_title("controls over local envelopes")
-        paths.append(folder / "gg_usage.png")
-        fig.savefig(paths[-1], dpi=110)
-        plt.close(fig)
+        paths.append(save_figure(fig, folder / "gg_usage.png", dpi=110))
     return paths
 
 
@@ -124,11 +118,7 @@ def plot_run_analysis(road: Road, analysis, path: str | Path, title: str = "") -
     for axis in (speed, gap):
         axis.grid(alpha=0.3)
     fig.suptitle(title)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_loss_split(rows: list[dict], path: str | Path, title: str = "") -> Path:
@@ -148,8 +138,4 @@ def plot_loss_split(rows: list[dict], path: str | Path, title: str = "") -> Path
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="y")
     ax.set_title(title)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
