@@ -261,26 +261,33 @@ def solve_min_time(
     )
 
 
+def _on_grid(s: np.ndarray, option: str, columns: tuple, fields: str) -> list[np.ndarray]:
+    """An option given as columns (s_m, values...): checked (finite, one length, s
+    increasing, covering the OCP's span) and the values interpolated onto the grid ``s``."""
+    cols = [np.asarray(c, dtype=float) for c in columns]
+    given = cols[0]
+    if (
+        given.ndim != 1
+        or len(given) < 2
+        or any(c.shape != given.shape or not np.isfinite(c).all() for c in cols)
+        or (np.diff(given) <= 0).any()
+    ):
+        raise ValueError(f"OCP: {option} needs finite ({fields}) arrays of one length with increasing s")
+    if given[0] > s[0] + 1e-6 or given[-1] < s[-1] - 1e-6:
+        raise ValueError(
+            f"OCP: {option} covers s = {given[0]:.1f}..{given[-1]:.1f} m, "
+            f"not the OCP's {s[0]:.1f}..{s[-1]:.1f} m"
+        )
+    return [np.interp(s, given, c) for c in cols[1:]]
+
+
 def fixed_line_on(
     s: np.ndarray, fixed: tuple[np.ndarray, np.ndarray] | None, wl: np.ndarray, wr: np.ndarray
 ) -> np.ndarray | None:
     """The fixed line on the grid; an error when it leaves the usable road."""
     if fixed is None:
         return None
-    ls, ln = (np.asarray(a, dtype=float) for a in fixed)
-    if (
-        ls.ndim != 1
-        or ls.shape != ln.shape
-        or len(ls) < 2
-        or not np.isfinite(ln).all()
-        or (np.diff(ls) <= 0).any()
-    ):
-        raise ValueError("OCP: fixed_line needs finite (s_m, n_m) arrays with increasing s")
-    if ls[0] > s[0] + 1e-6 or ls[-1] < s[-1] - 1e-6:
-        raise ValueError(
-            f"OCP: fixed_line covers s = {ls[0]:.1f}..{ls[-1]:.1f} m, not the OCP's {s[0]:.1f}..{s[-1]:.1f} m"
-        )
-    n = np.interp(s, ls, ln)
+    (n,) = _on_grid(s, "fixed_line", fixed, "s_m, n_m")
     off = (n > wl + 1e-6) | (n < -wr - 1e-6)  # 1 µm: a solver's line on the edge is on the road
     if off.any():
         i = int(np.argmax(off))
@@ -297,16 +304,10 @@ def line_band_on(
     misses the road or where n_low > n_high."""
     if band is None:
         return None
-    bs, lo, hi = (np.asarray(a, dtype=float) for a in band)
-    if not (bs.ndim == 1 and bs.shape == lo.shape == hi.shape and len(bs) >= 2) or (np.diff(bs) <= 0).any():
-        raise ValueError("OCP: line_band needs (s_m, n_low_m, n_high_m) arrays alike, with increasing s")
-    if not (np.isfinite(lo).all() and np.isfinite(hi).all()) or (lo > hi).any():
-        raise ValueError("OCP: line_band needs finite bounds with n_low_m <= n_high_m")
-    if bs[0] > s[0] + 1e-6 or bs[-1] < s[-1] - 1e-6:
-        raise ValueError(
-            f"OCP: line_band covers s = {bs[0]:.1f}..{bs[-1]:.1f} m, not the OCP's {s[0]:.1f}..{s[-1]:.1f} m"
-        )
-    low, high = np.maximum(np.interp(s, bs, lo), -wr), np.minimum(np.interp(s, bs, hi), wl)
+    lo, hi = _on_grid(s, "line_band", band, "s_m, n_low_m, n_high_m")
+    if (np.asarray(band[1], dtype=float) > np.asarray(band[2], dtype=float)).any():
+        raise ValueError("OCP: line_band needs n_low_m <= n_high_m")
+    low, high = np.maximum(lo, -wr), np.minimum(hi, wl)
     if (low > high).any():
         i = int(np.argmax(low > high))
         raise ValueError(f"OCP: line_band misses the usable road at s = {s[i]:.1f} m: infeasible")

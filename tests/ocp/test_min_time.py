@@ -254,3 +254,18 @@ def test_redebus_optimum_beats_every_recorded_run(envelopes) -> None:
     fastest = int(np.argmin([r.time_s for r in runs]))
     assert min(gaps) > 0
     assert 0.02 < gaps[fastest] < 0.15
+
+
+def test_bad_line_bands_are_refused_before_ipopt() -> None:
+    from ocp.min_time import line_band_on
+
+    s = np.linspace(0.0, 10.0, 11)
+    w = np.full(11, 2.0)
+    low, high = line_band_on(s, (s, np.full(11, -1.0), np.full(11, 3.0)), w, w)
+    assert (low == -1.0).all() and (high == 2.0).all()  # cut to the usable road
+    with pytest.raises(ValueError, match="n_low_m <= n_high_m"):
+        line_band_on(s, (s, np.ones(11), np.zeros(11)), w, w)
+    with pytest.raises(ValueError, match="misses the usable road at s = 0.0 m"):
+        line_band_on(s, (s, np.full(11, 3.0), np.full(11, 4.0)), w, w)
+    with pytest.raises(ValueError, match="line_band covers s = 2.0..12.0 m"):
+        line_band_on(s, (s + 2.0, np.zeros(11), np.zeros(11)), w, w)
