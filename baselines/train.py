@@ -113,6 +113,7 @@ def train(
             )
         )
     obs_dim = int(vec.observation_space.shape[0])
+    env_config = vec.get_attr("config")[0]
     meta = {
         "algo": algo,
         "hyperparams_version": VERSION,
@@ -125,10 +126,7 @@ def train(
         "n_envs": n,
         "env_kwargs": env_kwargs_to_json(env_kwargs),
         "observation_dim": obs_dim,
-        "action_scale_mps2": [
-            vec.get_attr("config")[0].ax_scale_mps2,
-            vec.get_attr("config")[0].ay_scale_mps2,
-        ],
+        "action_scale_mps2": [env_config.ax_scale_mps2, env_config.ay_scale_mps2],
         "timesteps": int(timesteps),
         "seed": seed,
         "eval_road": eval_road,
