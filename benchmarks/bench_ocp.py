@@ -1,14 +1,15 @@
 """Minimum-time OCP performance, as JSON.
 
-    python benchmarks/bench_ocp.py [--long]
+    python benchmarks/bench_ocp.py [--long [--one-nlp]]
 
 * ``l218-like`` at 1,000 nodes from a cold start (target <= 3 s and <= 100 iterations);
 * how wall time grows with nodes (250 ... 2,000), and the time change when the grid is
   halved (target < 0.1 %);
 * the QSS fixed-path estimate on the centerline (target <= 50 ms), beside the OCP;
 * the thesis's safety margins (δ = 1.2 m/s², 0.5 m) on ``l218-like``;
-* with ``--long``: the 18 km ``arcalis`` descent at 2 m (target <= 60 s) and the Mount
-  Panorama descent (s ≈ 2,800-4,500 m of the bounds file) at 2 m.
+* with ``--long``: the 18 km ``arcalis`` descent at 2 m (target <= 60 s; solved in windows,
+  ``--one-nlp`` adds the whole course as one NLP for reference) and the Mount Panorama
+  descent (s ≈ 2,800-4,500 m of the bounds file) at 2 m.
 """
 
 from __future__ import annotations
@@ -44,12 +45,15 @@ def run(road, options: OcpOptions, env: Envelope) -> dict[str, object]:
         "braking_share": round(sol.braking_share, 4),
         "accelerating_share": round(sol.accelerating_share, 4),
         "qss_time_s": round(sol.extra["qss_time_s"], 4),
+        "windows": sol.extra.get("windows", 1),
+        "max_window_overlap_dv_mps": round(max(sol.extra.get("window_overlap_dv_mps") or [0.0]), 5),
     }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--long", action="store_true")
+    ap.add_argument("--one-nlp", action="store_true", help="with --long: also arcalis as one NLP (minutes)")
     args = ap.parse_args()
     env = Envelope.for_rider(RiderBike())
     road = load_road("l218-like")
@@ -71,7 +75,15 @@ def main() -> None:
         road, OcpOptions(nodes=1000, gg_margin_mps2=1.2, lateral_margin_m=0.5), env
     )
     if args.long:
-        out["arcalis_2m"] = run(load_road("arcalis"), OcpOptions(spacing_m=2.0), env)
+        arcalis = load_road("arcalis")
+        out["arcalis_2m"] = run(arcalis, OcpOptions(spacing_m=2.0), env)
+        if args.one_nlp:  # the reference: the whole course as one NLP
+            out["arcalis_2m_one_nlp"] = run(arcalis, OcpOptions(spacing_m=2.0, window_m=None), env)
+            a, b = out["arcalis_2m"], out["arcalis_2m_one_nlp"]
+            out["arcalis_windows_vs_one_nlp"] = {
+                "time_change_pct": round(100 * (a["time_s"] - b["time_s"]) / b["time_s"], 6),
+                "wall_ratio": round(a["total_wall_s"] / b["total_wall_s"], 3),
+            }
         bounds = SHARED / "tracks" / "mount_panorama_bounds_3d.csv"
         if bounds.is_file():
             mp = road_from_file(bounds)

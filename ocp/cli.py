@@ -26,6 +26,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--s-start-m", type=float)
     p.add_argument("--s-end-m", type=float)
     p.add_argument("--fixed-line", metavar="FILE", help="CSV with s_m,n_m: optimise the speed on that line")
+    p.add_argument(
+        "--window-m",
+        type=float,
+        default=1000.0,
+        help="solve longer courses in overlapping windows of this length (0: one NLP)",
+    )
     p.add_argument("--refine", type=int, default=0, metavar="ROUNDS", help="mesh refinement rounds")
     p.add_argument("--multi-start", action="store_true", help="also solve from other guesses and compare")
     p.add_argument("--out", metavar="SOL.npz", help="save the solution (and SOL.json, SOL.csv)")
@@ -54,13 +60,14 @@ def _solve(args: argparse.Namespace) -> int:
     options = OcpOptions(
         nodes=args.nodes, spacing_m=args.spacing_m, s_start_m=args.s_start_m, s_end_m=args.s_end_m,
         v0_mps=args.v0_mps, gg_margin_mps2=args.gg_margin_mps2, lateral_margin_m=args.lateral_margin_m,
-        fixed_line=fixed,
+        fixed_line=fixed, window_m=args.window_m or None,
     )  # fmt: skip
     say = (lambda msg: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
     say(f"[1/3] g-g envelope for {args.preset} (cached after the first build)")
     env = Envelope.for_rider(rider)
     say(f"[2/3] building and solving the OCP on {road.name} ({road.length_m:.0f} m) with IPOPT ...")
-    rounds = solve_refined(road, rider, options, envelope=env, rounds=args.refine)
+    rounds = solve_refined(road, rider, options, envelope=env, rounds=args.refine,
+                           progress=lambda line: say(f"      {line}"))  # fmt: skip
     sol = rounds[-1]
     say(f"[3/3] {sol.status} after {sol.iterations} iterations, {sol.solve_wall_s:.1f} s")
     out = sol.summary()

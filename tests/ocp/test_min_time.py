@@ -269,3 +269,32 @@ def test_bad_line_bands_are_refused_before_ipopt() -> None:
         line_band_on(s, (s, np.full(11, 3.0), np.full(11, 4.0)), w, w)
     with pytest.raises(ValueError, match="line_band covers s = 2.0..12.0 m"):
         line_band_on(s, (s + 2.0, np.zeros(11), np.zeros(11)), w, w)
+
+
+def test_windows_give_the_whole_course_optimum(l218_solution, envelopes) -> None:
+    # l218-like in 400 m windows (200 m overlaps) against one NLP on the same 1,000 nodes
+    road, whole = l218_solution
+    progress: list[str] = []
+    options = OcpOptions(nodes=1000, window_m=400.0, window_overlap_m=200.0)
+    sol = solve_min_time(road, RiderBike(), options, envelope=envelopes["optimal"], progress=progress.append)
+    assert sol.converged, sol.status
+    assert sol.extra["windows"] == len(progress) >= 4
+    np.testing.assert_array_equal(sol.s_m, whole.s_m)
+    assert sol.time_s == pytest.approx(whole.time_s, rel=1e-4)
+    assert np.abs(sol.n_m - whole.n_m).max() < 0.05
+    assert np.abs(sol.v_mps - whole.v_mps).max() < 0.05
+    # the handovers are seamless: the windows agree where they overlap
+    assert max(sol.extra["window_overlap_dv_mps"]) < 0.05
+    assert np.abs(np.diff(sol.v_mps)).max() <= np.abs(np.diff(whole.v_mps)).max() + 0.02
+
+
+def test_windows_report_the_window_that_failed(envelopes) -> None:
+    road = l218_like()
+    options = OcpOptions(nodes=400, window_m=300.0, window_overlap_m=150.0, max_iter=3)
+    sol = solve_min_time(road, RiderBike(), options, envelope=envelopes["optimal"])
+    assert not sol.converged
+    assert sol.status.startswith("window 1/") and "Maximum_Iterations" in sol.status
+    with pytest.raises(ValueError, match="window_overlap_m"):
+        solve_min_time(
+            road, RiderBike(), replace(options, window_overlap_m=200.0), envelope=envelopes["optimal"]
+        )
