@@ -207,26 +207,28 @@ def l218_like(spacing_m: float = 1.0) -> Road:
 
 def procedural_road(seed: int, length_m: float = 1500.0, spacing_m: float = 1.0) -> Road:
     """A random descent of about ``length_m``, reproducible by ``seed``: straights of
-    40-300 m between clothoid bends of 15-150 m radius turning 20-175°, a grade of 3-9 %
-    varying along the road, bends banked up to 3° inwards, 5-7 m wide."""
+    15-300 m between clothoid bends of 8-150 m radius turning 20-180°, a grade of 2-12 %
+    varying along the road, bends banked up to 3° inwards, 4-7 m wide. The ranges cover the
+    bundled real roads (redebus: 5 m wide, 11 m hairpins; sa-calobra: 7 % with hairpins
+    in series), so agents trained on these roads have seen their features."""
     rng = np.random.default_rng(seed)
     segs: list[Segment] = []
     total = 0.0
     k = 0
     while total < length_m:
         if k % 2 == 0:
-            seg = [straight(float(rng.uniform(40.0, 300.0)), f"straight {k // 2 + 1}")]
+            seg = [straight(float(rng.uniform(15.0, 300.0)), f"straight {k // 2 + 1}")]
         else:
-            radius = float(np.exp(rng.uniform(np.log(15.0), np.log(150.0)))) * rng.choice([-1.0, 1.0])
-            angle = float(rng.uniform(20.0, 175.0))
+            radius = float(np.exp(rng.uniform(np.log(8.0), np.log(150.0)))) * rng.choice([-1.0, 1.0])
+            angle = float(rng.uniform(20.0, 180.0))
             transition = float(min(rng.uniform(10.0, 30.0), 0.5 * np.deg2rad(angle) * abs(radius)))
             seg = bend(radius, angle, transition, f"bend {k // 2 + 1}")
         segs.extend(seg)
         total += sum(g.length_m for g in seg)
         k += 1
     knots = np.linspace(0.0, total, 6)
-    grade = [(float(s), float(rng.uniform(0.03, 0.09))) for s in knots]
-    width = float(rng.uniform(5.0, 7.0))
+    grade = [(float(s), float(rng.uniform(0.02, 0.12))) for s in knots]
+    width = float(rng.uniform(4.0, 7.0))
     return build_road(
         segs, name=f"procedural-{seed}", grade_profile=grade, width_left_m=width / 2, width_right_m=width / 2,
         spacing_m=spacing_m, notes=(f"procedural descent, seed {seed}",),

@@ -221,8 +221,9 @@ def test_procedural_roads_are_seeded_and_plausible(envelopes) -> None:
     for seed in range(5):
         road = procedural_road(seed)
         assert 1500 <= road.length_m < 2100
-        assert 0.03 <= road.mean_grade <= 0.09
-        assert road.min_radius_m >= 15.0 * 0.99
+        assert 0.02 <= road.mean_grade <= 0.12
+        assert road.min_radius_m >= 8.0 * 0.99
+        assert 4.0 <= road.width_m.min() <= road.width_m.max() <= 7.0
     from descent_env.env import DescentVectorEnv
 
     with pytest.raises(ValueError, match="procedural"):
