@@ -9,18 +9,16 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from descent_env import dynamics as dyn
+from descent_env import kernels
 from descent_env.envelope import Envelope
 from descent_env.loads import Loads
-from descent_env.params import GRAVITY_MPS2, RiderBike, preset
+from descent_env.params import RiderBike, preset
 from descent_env.road import Road
 from descent_env.road_synthetic import procedural_road
 from descent_env.roads import load_road
 
 OBS_BOUND = 10.0
-_HERE = ("pitch_rad", "bank_rad", "omega_x", "omega_y", "omega_z", "width_left_m", "width_right_m")
-_AHEAD = ("omega_z", "pitch_rad", "bank_rad", "width_left_m", "width_right_m")
-_AHEAD_SCALE = np.array([20.0, 5.0, 5.0, 0.2, 0.2])
+_HERE = kernels.ROAD_COLUMNS
 
 
 @dataclass(frozen=True)
@@ -331,78 +329,67 @@ def road_loads(road: Road, s, n, chi, v) -> Loads:
     return Loads.on_road(v, pitch, bank, chi, n, ox, oy, oz)
 
 
+def _road_args(road: Road) -> tuple[np.ndarray, np.ndarray]:
+    """The road as the kernels read it: its per-cell table of ``kernels.ROAD_COLUMNS`` and
+    its grid (``kernels.ROAD_FIELDS``)."""
+    cache = road.__dict__.setdefault("_kernel_args", {})
+    if not cache:
+        geom = [road.s_m[0], road.spacing_m, road.s_m.size - 1, float(road.closed), road.length_m]
+        cache["args"] = (np.ascontiguousarray(road._stacked(_HERE)), np.array(geom, dtype=float))
+    return cache["args"]
+
+
+def _config_args(cfg: EnvConfig) -> np.ndarray:
+    return np.array([cfg.ds_m, cfg.substeps, cfg.ax_scale_mps2, cfg.ay_scale_mps2, cfg.gg_margin_mps2,
+                     cfg.lateral_margin_m, cfg.stall_mps, cfg.slow_reference_mps], dtype=float)  # fmt: skip
+
+
+def _mu_of(envelope: Envelope, mu: np.ndarray | None, n: int) -> np.ndarray:
+    return np.full(n, envelope.rider.mu) if mu is None else np.ascontiguousarray(mu, dtype=float)
+
+
 def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np.ndarray, actions: np.ndarray,
             mu: np.ndarray | None, end_m: np.ndarray | None = None) -> dict[str, np.ndarray]:  # fmt: skip
     """One step of N riders at arc lengths s (N,) in states y (N, 4) = (n, χ, v, t) under
-    actions (N, 2) in [-1, 1]: clip onto the envelope, RK4 over Δs, rewards, ends.
-    ``end_m``: each rider's finish line (default the road's end)."""
-    a = np.clip(actions, -1.0, 1.0)
-    ax_req, ay_req = a[:, 0] * cfg.ax_scale_mps2, a[:, 1] * cfg.ay_scale_mps2
-    loads = road_loads(road, s, y[:, 0], y[:, 1], y[:, 2])
-    ax, ay, clipped, usage = envelope.clip_and_usage(ax_req, ay_req, loads, cfg.gg_margin_mps2, mu)
-    end = road.length_m if end_m is None else end_m
-    ds = np.minimum(cfg.ds_m, end - s)
-    with np.errstate(all="ignore"):
-        y_new = rk4(y, s, ds, cfg.substeps, ax, ay, road)
-    s_new = s + ds
-    wl, wr = np.moveaxis(road.sample(s_new, ("width_left_m", "width_right_m")), -1, 0) - cfg.lateral_margin_m
-    finite = np.isfinite(y_new).all(axis=1)
-    n, chi, v = y_new[:, 0], y_new[:, 1], y_new[:, 2]
-    with np.errstate(invalid="ignore"):
-        crashed = ~finite | (n > wl) | (n < -wr) | (np.abs(chi) >= np.deg2rad(85))
-        stalled = ~crashed & (v < cfg.stall_mps)
-    finished = ~(crashed | stalled) & (s_new >= end - 1e-9)
-    ended_early = crashed | stalled
-    y_new = np.where(finite[:, None], y_new, y)
-    dt = np.maximum(y_new[:, 3] - y[:, 3], 0.0)
-    penalty = np.where(ended_early, (end - s_new) / cfg.slow_reference_mps, 0.0)
-    return {
-        "y": y_new, "s": s_new, "reward": -dt - penalty,
-        "requested_mps2": np.stack([ax_req, ay_req], axis=1), "applied_mps2": np.stack([ax, ay], axis=1),
-        "clipped": clipped, "usage": usage, "reward_time": -dt, "reward_penalty": -penalty,
-        "finished": finished, "crashed": crashed, "stalled": stalled,
-    }  # fmt: skip
+    actions (N, 2) in [-1, 1]: clip onto the envelope, RK4 over Δs, rewards, ends
+    (:func:`descent_env.kernels.advance_many`). ``end_m``: each rider's finish line
+    (default the road's end)."""
+    n = len(s)
+    if not (y[:, 2] > 0).all():
+        raise ValueError(f"envelope: v_mps must be > 0 and finite, got {y[~(y[:, 2] > 0), 2][:3]}")
+    end = np.full(n, road.length_m) if end_m is None else np.ascontiguousarray(end_m, dtype=float)
+    table, geom = _road_args(road)
+    coef, grid, par = envelope.kernel_args
+    s, y, actions = (np.ascontiguousarray(a, dtype=float) for a in (s, y, actions))
+    y_new, s_new, f = kernels.advance_many(
+        s, y, actions, _mu_of(envelope, mu, n), end, table, geom, coef, grid, par, _config_args(cfg)
+    )
+    out = {"y": y_new, "s": s_new}
+    for k, name in enumerate(kernels.STEP_FIELDS):
+        out[name] = f[:, k] > 0.5 if name in ("clipped", "finished", "crashed", "stalled") else f[:, k]
+    out["requested_mps2"], out["applied_mps2"] = f[:, 1:3], f[:, 3:5]
+    return out
 
 
 def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray, s: np.ndarray, y: np.ndarray,
             mu: np.ndarray | None, rng: np.random.Generator | None, start_m: np.ndarray | None = None,
             end_m: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """Observations (N, 8 + 5 P) of N riders (see the env card); ``start_m``/``end_m``:
-    each rider's start and finish (default the road's ends) for the progress entry."""
-    n, chi, v = y[:, 0], y[:, 1], y[:, 2]
-    pitch, bank, ox, oy, oz, wl, wr = np.moveaxis(road.sample(s, _HERE), -1, 0)
-    loads = Loads.on_road(np.maximum(v, 0.1), pitch, bank, chi, n, ox, oy, oz)
-    alphas = np.array([-np.pi / 2, np.pi / 2, 0.0, np.pi])
-    m = None if mu is None else mu[:, None]
-    loads4 = Loads(*(np.asarray(getattr(loads, k))[:, None] for k in ("v_mps", "g_x", "g_y", "g_z", "a_z")))
-    reach = envelope.radius(alphas[None, :], loads4, cfg.gg_margin_mps2, m)
-    at = s[:, None] + preview[None, :]
-    if end_m is not None:  # as a lone road's preview, held at its end
-        at = np.minimum(at, end_m[:, None])
-    ahead = road.sample(at, _AHEAD) * _AHEAD_SCALE  # (N, P, 5)
-    ahead = np.swapaxes(ahead, 1, 2).reshape(len(s), -1)
-    if cfg.preview_noise > 0 and rng is not None:
-        ahead = ahead + rng.normal(0.0, cfg.preview_noise, ahead.shape)
-    lateral = (2 * n - (wl - wr)) / (wl + wr)
-    progress = s / road.length_m if start_m is None else (s - start_m) / (end_m - start_m)
-    head = np.column_stack([lateral, chi / (np.pi / 2), v / 20.0, reach / GRAVITY_MPS2, progress])
-    obs = np.concatenate([head, ahead], axis=1)
-    return np.clip(np.nan_to_num(obs), -OBS_BOUND, OBS_BOUND).astype(np.float32)
+    each rider's start and finish (default the road's ends) for the progress entry, and
+    the preview held at the finish."""
+    n = len(s)
+    table, geom = _road_args(road)
+    coef, grid, par = envelope.kernel_args
+    noise = (
+        rng.normal(0.0, cfg.preview_noise, (n, 5 * len(preview)))
+        if cfg.preview_noise > 0 and rng is not None
+        else _NO_NOISE
+    )
+    start = np.zeros(n) if start_m is None else np.ascontiguousarray(start_m, dtype=float)
+    end = np.full(n, road.length_m) if end_m is None else np.ascontiguousarray(end_m, dtype=float)
+    s, y = np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(y, dtype=float)
+    return kernels.observe_many(s, y, _mu_of(envelope, mu, n), start, end, end_m is not None, preview, table,
+                                geom, coef, grid, par, cfg.gg_margin_mps2, noise, OBS_BOUND)  # fmt: skip
 
 
-def rk4(y: np.ndarray, s: np.ndarray, ds: np.ndarray, substeps: int, ax, ay, road: Road) -> np.ndarray:
-    """Integrate d(n, χ, v, t)/ds of N riders (y: (N, 4)) over [s, s + ds], controls held."""
-
-    def f(si: np.ndarray, yi: np.ndarray) -> np.ndarray:
-        oz = road.sample(si, ("omega_z",))[..., 0]
-        return np.stack(dyn.state_derivatives(yi[:, 0], yi[:, 1], yi[:, 2], ax, ay, oz), axis=1)
-
-    h = (ds / substeps)[:, None]
-    for k in range(substeps):
-        si = s + k * h[:, 0]
-        k1 = f(si, y)
-        k2 = f(si + h[:, 0] / 2, y + h / 2 * k1)
-        k3 = f(si + h[:, 0] / 2, y + h / 2 * k2)
-        k4 = f(si + h[:, 0], y + h * k3)
-        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return y
+_NO_NOISE = np.zeros((0, 0))

@@ -23,7 +23,7 @@ import hashlib
 import json
 import os
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -31,10 +31,11 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from descent_env import kernels
 from descent_env.loads import Loads
 from descent_env.params import RiderBike
 
-_TINY = 1e-18
+_TINY = kernels.TINY
 
 
 class EnvelopeFileError(ValueError):
@@ -169,29 +170,39 @@ class Envelope:
         )  # fmt: skip
 
     # ------------------------------------------------------------------ the shape
+    @cached_property
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(coef, mu_grid, par) for :mod:`descent_env.kernels`, par in ENVELOPE_FIELDS order."""
+        r = self.rider
+        par = [*self.center_tau, r.mass_kg, r.drag_n(1.0), r.max_power_w, self.beta_rad[1] - self.beta_rad[0]]
+        return np.ascontiguousarray(self.coef), np.ascontiguousarray(self.mu_grid), np.array(par, dtype=float)
+
     def rho(self, beta: Any, mu: Any = None) -> np.ndarray:
         """Radius of the τ-shape about c in direction β (from +τ_y), at friction μ."""
-        return self._spline(beta, mu, _horner)
+        return self._spline(beta, mu, False)
 
     def _drho(self, beta: Any, mu: Any) -> np.ndarray:
         """dρ/dβ."""
-        return self._spline(beta, mu, _horner_derivative)
+        return self._spline(beta, mu, True)
 
-    def _spline(self, beta: Any, mu: Any, piece) -> np.ndarray:
-        """``piece`` of the cubic on β's cell, linear between the μ slices."""
-        i, w = self._mu_weights(mu)
-        j, t = _spline_cell(
-            np.asarray(beta, dtype=float), self.beta_rad[1] - self.beta_rad[0], len(self.beta_rad), np
+    def _spline(self, beta: Any, mu: Any, deriv: bool) -> np.ndarray:
+        """The cubic on β's cell, linear between the μ slices (or its β-derivative)."""
+        beta, mu = np.broadcast_arrays(np.asarray(beta, dtype=float), self._mu(mu))
+        coef, grid, par = self.kernel_args
+        return kernels.spline_many(beta.flatten(), mu.flatten(), coef, grid, par[5], deriv).reshape(
+            beta.shape
         )
-        r0 = piece(self.coef[i, j], t)
-        r1 = piece(self.coef[np.minimum(i + 1, len(self.mu_grid) - 1), j], t)
-        return r0 + w * (r1 - r0)
 
-    def _mu_weights(self, mu: Any) -> tuple[np.ndarray, np.ndarray]:
+    def _mu(self, mu: Any) -> np.ndarray:
+        """μ as a float array (the rider's when None), checked against the table's range."""
         mu = np.asarray(self.rider.mu if mu is None else mu, dtype=float)
         lo, hi = self.mu_grid[0], self.mu_grid[-1]
         if not np.isfinite(mu).all() or (mu < lo - 1e-12).any() or (mu > hi + 1e-12).any():
             raise ValueError(f"envelope: mu must lie in the table's range [{lo}, {hi}], got {mu}")
+        return mu
+
+    def _mu_weights(self, mu: Any) -> tuple[np.ndarray, np.ndarray]:
+        mu = self._mu(mu)
         i = np.clip(np.searchsorted(self.mu_grid, mu, side="right") - 1, 0, len(self.mu_grid) - 2)
         w = (mu - self.mu_grid[i]) / (self.mu_grid[i + 1] - self.mu_grid[i])
         return i, w
@@ -199,19 +210,19 @@ class Envelope:
     # ------------------------------------------------------------------ accelerations
     def tau(self, ax: Any, ay: Any, loads: Loads) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(τ_x, τ_y, nu, π) of accelerations (a_x, a_y) under ``loads``."""
-        m = self.rider.mass_kg
-        nu = np.asarray(loads.a_z, dtype=float) - loads.g_z
-        v = np.asarray(loads.v_mps, dtype=float)
-        if not (v > 0).all():  # also catches NaN
-            raise ValueError(f"envelope: v_mps must be > 0 and finite, got {v[~(v > 0)].ravel()[:3]}")
-        tx = (np.asarray(ax, dtype=float) - loads.g_x + self.rider.drag_n(v) / m) / nu
-        ty = (np.asarray(ay, dtype=float) - loads.g_y) / nu
-        return tx, ty, nu, self.rider.max_power_w / (m * v * nu)
+        r = self.rider
+        ax, ay = np.asarray(ax, dtype=float), np.asarray(ay, dtype=float)
+        g_x, g_y, g_z, a_z = _road_loads(loads)
+        return kernels.tau_sc(
+            ax, ay, _speed(loads), g_x, g_y, g_z, a_z, r.mass_kg, r.drag_n(1.0), r.max_power_w
+        )
 
     def _accel(self, tx: Any, ty: Any, loads: Loads, nu: Any) -> tuple[np.ndarray, np.ndarray]:
         """Inverse of :meth:`tau`."""
-        drag = self.rider.drag_n(np.asarray(loads.v_mps, dtype=float)) / self.rider.mass_kg
-        return tx * nu + loads.g_x - drag, ty * nu + loads.g_y
+        v = np.asarray(loads.v_mps, dtype=float)
+        return kernels.accel_sc(
+            tx, ty, nu, v, loads.g_x, loads.g_y, self.rider.mass_kg, self.rider.drag_n(1.0)
+        )
 
     def usage(self, ax: Any, ay: Any, loads: Loads, margin_mps2: float = 0.0, mu: Any = None) -> np.ndarray:
         """The gauge of (a_x, a_y) about the interior point: ≤ 1 feasible, 1 on the edge
@@ -220,13 +231,10 @@ class Envelope:
         return self._gauge(tx, ty, nu, pi, margin_mps2, mu)
 
     def _gauge(self, tx, ty, nu, pi, margin_mps2, mu) -> np.ndarray:
-        cx, cy = self.center_tau
-        dx, dy = tx - cx, ty - cy
-        rho = np.maximum(self.rho(np.arctan2(dx, dy), mu) - margin_mps2 / np.maximum(nu, _TINY), _TINY)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            power = np.where(dx > 0, dx / (pi - cx), 0.0)
-        out = np.maximum(np.hypot(dx, dy) / rho, power)
-        return np.where(nu > 0, out, np.inf)
+        arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (tx, ty, nu, pi)), self._mu(mu))
+        flat = [a.flatten() for a in arrays]
+        coef, grid, par = self.kernel_args
+        return kernels.gauge_many(*flat, float(margin_mps2), coef, grid, par).reshape(arrays[0].shape)
 
     def feasible(
         self, ax: Any, ay: Any, loads: Loads, margin_mps2: float = 0.0, mu: Any = None
@@ -248,15 +256,11 @@ class Envelope:
         ax, ay = np.asarray(ax, dtype=float), np.asarray(ay, dtype=float)
         if np.isnan(ax).any() or np.isnan(ay).any():
             raise ValueError("envelope.clip: NaN acceleration requested")
-        tx, ty, nu, pi = self.tau(ax, ay, loads)
-        u = self._gauge(tx, ty, nu, pi, margin_mps2, mu)
-        clipped = u > 1.0
-        scale = np.where(clipped & np.isfinite(u), 1.0 / np.where(clipped, u, 1.0), 1.0)
-        cx, cy = self.center_tau
-        tx_c = np.where(np.isfinite(u), cx + (tx - cx) * scale, 0.0)
-        ty_c = np.where(np.isfinite(u), cy + (ty - cy) * scale, 0.0)
-        ax_c, ay_c = self._accel(tx_c, ty_c, loads, np.maximum(nu, 0.0))
-        return np.where(clipped, ax_c, ax), np.where(clipped, ay_c, ay), clipped, np.minimum(u, 1.0)
+        arrays = np.broadcast_arrays(ax, ay, _speed(loads), *_road_loads(loads), self._mu(mu))
+        coef, grid, par = self.kernel_args
+        out = kernels.clip_many(*(a.flatten() for a in arrays), float(margin_mps2), coef, grid, par)
+        out = out.reshape((4, *arrays[0].shape))
+        return out[0], out[1], out[2] > 0.5, out[3]
 
     def center_accel(self, loads: Loads) -> tuple[np.ndarray, np.ndarray]:
         """The acceleration of the interior point c, the origin of :meth:`radius`."""
@@ -267,13 +271,11 @@ class Envelope:
         """Boundary radius (m/s²) in direction α (from +a_y) about the envelope's interior
         point: a = a_c + r (sin α, cos α) (:meth:`center_accel`). The database's own
         polar form, a direct lookup: r = min(ρ_δ(α), (π − c_x) / sin α) · nu."""
-        alpha = np.asarray(alpha_rad, dtype=float)
-        _, _, nu, pi = self.tau(0.0, 0.0, loads)
-        rho = np.maximum(self.rho(alpha, mu) - margin_mps2 / np.maximum(nu, _TINY), 0.0)
-        s = np.sin(alpha)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            power = np.where(s > 0, (pi - self.center_tau[0]) / s, np.inf)
-        return np.where(nu > 0, np.minimum(rho, power) * nu, np.nan)
+        arrays = np.broadcast_arrays(np.asarray(alpha_rad, dtype=float), _speed(loads), *_road_loads(loads),
+                                     self._mu(mu))  # fmt: skip
+        coef, grid, par = self.kernel_args
+        out = kernels.radius_many(*(a.flatten() for a in arrays), float(margin_mps2), coef, grid, par)
+        return out.reshape(arrays[0].shape)
 
     def radius_from_origin(
         self, alpha_rad: Any, loads: Loads, margin_mps2: float = 0.0, mu: Any = None, far: bool = True
@@ -444,6 +446,17 @@ class Envelope:
         return self.coef[i] + w * (self.coef[min(i + 1, len(self.mu_grid) - 1)] - self.coef[i])
 
 
+def _speed(loads: Loads) -> np.ndarray:
+    v = np.asarray(loads.v_mps, dtype=float)
+    if not (v > 0).all():  # also catches NaN
+        raise ValueError(f"envelope: v_mps must be > 0 and finite, got {v[~(v > 0)].ravel()[:3]}")
+    return v
+
+
+def _road_loads(loads: Loads) -> list[np.ndarray]:
+    return [np.asarray(getattr(loads, k), dtype=float) for k in ("g_x", "g_y", "g_z", "a_z")]
+
+
 def _periodic_spline_coefficients(beta: np.ndarray, rho: np.ndarray) -> np.ndarray:
     """Coefficients (n_mu, n_beta, 4), lowest power first, of periodic cubic splines."""
     period = np.append(beta, beta[0] + 2 * np.pi)
@@ -467,10 +480,6 @@ def _spline_cell(beta: Any, dbeta: float, n: int, xp: ModuleType):
 def _horner(c: Any, t: Any, stacked: bool = True) -> Any:
     c0, c1, c2, c3 = (c[..., k] for k in range(4)) if stacked else c
     return c0 + t * (c1 + t * (c2 + t * c3))
-
-
-def _horner_derivative(c: np.ndarray, t: np.ndarray) -> np.ndarray:
-    return c[..., 1] + t * (2 * c[..., 2] + 3 * t * c[..., 3])
 
 
 @lru_cache(maxsize=8)
