@@ -66,9 +66,9 @@ class OcpOptions:
     optimum's dependence on the road ahead reaches no further than a braking distance and a
     bend's line (tens of metres; 300 m is several times that), so the chain is the
     whole-course optimum: on l218-like the two agree within 0.01 % (a test); on the 18 km
-    arcalis at 2 m, 1,083.0781 s against 1,083.0777 s for one NLP of 9,000 nodes, in about
-    30 s instead of 200 s (whose CasADi build alone took 175 s). Shorter courses are one NLP
-    (as fast as windows up to a few thousand nodes).
+    arcalis at 2 m, 1,083.0781 s against 1,083.0777 s for one NLP of 9,212 nodes, in 23.5 s
+    instead of 188 s (docs/OCP.md). Shorter courses are one NLP (as fast as windows up to a
+    few thousand nodes).
     ``Solution.extra["window_overlap_dv_mps"]`` gives, per handover, how far the window's
     speed was from the next one's over the first half of its overlap (about 0 when the
     horizon was long enough). None: one NLP, whatever the length.
@@ -208,12 +208,13 @@ def solve_min_time(
     ubg = np.zeros(n_def + 2 * n_nodes)
     qss = _qss_guess(road, env, s, options, line, band)
     x0 = initial_guess(s, qss, warm_start)
-    solver = _nlp(env, n_nodes, options)
+    road_p = np.concatenate([*at, np.diff(s)])
+    solver, parametric = _nlp(env, n_nodes, options, road_p)
     build_s = time.perf_counter() - t_start
 
     # ------------------------------------------------------------------ solve
     t0 = time.perf_counter()
-    sol = solver(x0=x0, p=np.concatenate([*at, np.diff(s)]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **({"p": road_p} if parametric else {}))
     solve_s = time.perf_counter() - t0
     stats = solver.stats()
 
@@ -248,24 +249,28 @@ _ROAD_PARAMETERS = ("omega_x", "omega_y", "omega_z", "pitch_rad", "bank_rad")
 _NLPS: dict[tuple, ca.Function] = {}
 
 
-def _nlp(env: Envelope, n_nodes: int, options: OcpOptions) -> ca.Function:
-    """The NLP on ``n_nodes`` nodes for this envelope and rider, the road a parameter:
-    built once, reused by windows of the same size and repeated solves (the last two kept)."""
-    key = (hashlib.sha1(env.coef.tobytes()).hexdigest(), env.rider, n_nodes, options.gg_margin_mps2,
-           options.control_rate_weight, options.max_iter, options.tol, options.verbose)  # fmt: skip
+def _nlp(env: Envelope, n_nodes: int, options: OcpOptions, road: np.ndarray) -> tuple[ca.Function, bool]:
+    """The NLP on ``n_nodes`` nodes for this envelope and rider, and whether it takes the
+    road as its parameter p. One solve folds the road in as constants (CasADi then builds
+    it in half the time); windows (``grid_s_m`` from :func:`_solve_in_windows`, all of one
+    size) share one parametric NLP, built once (the last two kept)."""
+    args = (n_nodes, options.gg_margin_mps2, options.control_rate_weight, options.max_iter, options.tol,
+            options.verbose)  # fmt: skip
+    if options.window_m is not None or options.grid_s_m is None:  # not a window
+        return _build_nlp(env, *args, ca.DM(road)), False
+    key = (hashlib.sha1(env.coef.tobytes()).hexdigest(), env.rider, *args)
     if key not in _NLPS:
         if len(_NLPS) >= 2:
             _NLPS.pop(next(iter(_NLPS)))
-        _NLPS[key] = _build_nlp(env, *key[2:])
-    return _NLPS[key]
+        _NLPS[key] = _build_nlp(env, *args, ca.SX.sym("p", len(road)))
+    return _NLPS[key], True
 
 
 def _build_nlp(env: Envelope, n_nodes: int, margin_mps2: float, rate_weight: float, max_iter: int, tol: float,
-               verbose: bool) -> ca.Function:  # fmt: skip
-    """The NLP on ``n_nodes`` nodes, the road a parameter p = (Ω_x, Ω_y, Ω_z, ϑ, γ at the
-    nodes, the node spacings)."""
+               verbose: bool, p: ca.SX | ca.DM) -> ca.Function:  # fmt: skip
+    """The NLP on ``n_nodes`` nodes on the road p = (Ω_x, Ω_y, Ω_z, ϑ, γ at the nodes, the
+    node spacings): numbers, or a symbol (then the NLP's parameter)."""
     N, CHI, V, AX, AY = (ca.SX.sym(name, n_nodes) for name in ("n", "chi", "V", "AX", "AY"))
-    p = ca.SX.sym("p", 6 * n_nodes - 1)
     ox, oy, oz, pitch, bank = (p[k * n_nodes : (k + 1) * n_nodes] for k in range(5))
     h = p[5 * n_nodes :]
     v, ax, ay = V * V_SCALE, AX * A_SCALE, AY * A_SCALE
@@ -290,9 +295,9 @@ def _build_nlp(env: Envelope, n_nodes: int, margin_mps2: float, rate_weight: flo
         "ipopt",
         {
             "x": ca.vertcat(N, CHI, V, AX, AY),
-            "p": p,
             "f": total_time + rate_weight * rate,
             "g": ca.vertcat(*defects, g_shape.T, g_power.T),
+            **({"p": p} if isinstance(p, ca.SX) else {}),
         },
         {
             "ipopt.print_level": 5 if verbose else 0,
