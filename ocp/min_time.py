@@ -66,7 +66,7 @@ class OcpOptions:
     optimum's dependence on the road ahead reaches no further than a braking distance and a
     bend's line (tens of metres; 300 m is several times that), so the chain is the
     whole-course optimum: on l218-like the two agree within 0.01 % (a test); on the 18 km
-    arcalis at 2 m, 1,083.0781 s against 1,083.0777 s for one NLP of 9,212 nodes, in 23.5 s
+    arcalis at 2 m, 1,083.0781 s against 1,083.0777 s for one NLP of 9,212 nodes, in 24 s
     instead of 188 s (docs/OCP.md). Shorter courses are one NLP (as fast as windows up to a
     few thousand nodes).
     ``Solution.extra["window_overlap_dv_mps"]`` gives, per handover, how far the window's
@@ -251,9 +251,9 @@ _NLPS: dict[tuple, ca.Function] = {}
 
 def _nlp(env: Envelope, n_nodes: int, options: OcpOptions, road: np.ndarray) -> tuple[ca.Function, bool]:
     """The NLP on ``n_nodes`` nodes for this envelope and rider, and whether it takes the
-    road as its parameter p. One solve folds the road in as constants (CasADi then builds
-    it in half the time); windows (``grid_s_m`` from :func:`_solve_in_windows`, all of one
-    size) share one parametric NLP, built once (the last two kept)."""
+    road as its parameter p. One solve folds the road in as constants (an MX graph, quick
+    to build); windows (``grid_s_m`` from :func:`_solve_in_windows`, all of one size) share
+    one parametric SX NLP, built once (the last two kept)."""
     args = (n_nodes, options.gg_margin_mps2, options.control_rate_weight, options.max_iter, options.tol,
             options.verbose)  # fmt: skip
     if options.window_m is not None or options.grid_s_m is None:  # not a window
@@ -269,35 +269,47 @@ def _nlp(env: Envelope, n_nodes: int, options: OcpOptions, road: np.ndarray) -> 
 def _build_nlp(env: Envelope, n_nodes: int, margin_mps2: float, rate_weight: float, max_iter: int, tol: float,
                verbose: bool, p: ca.SX | ca.DM) -> ca.Function:  # fmt: skip
     """The NLP on ``n_nodes`` nodes on the road p = (Ω_x, Ω_y, Ω_z, ϑ, γ at the nodes, the
-    node spacings): numbers, or a symbol (then the NLP's parameter)."""
-    N, CHI, V, AX, AY = (ca.SX.sym(name, n_nodes) for name in ("n", "chi", "V", "AX", "AY"))
-    ox, oy, oz, pitch, bank = (p[k * n_nodes : (k + 1) * n_nodes] for k in range(5))
-    h = p[5 * n_nodes :]
-    v, ax, ay = V * V_SCALE, AX * A_SCALE, AY * A_SCALE
-    dn, dchi, dv, dt = dyn.state_derivatives(N, CHI, v, ax, ay, oz, xp=ca)
-    gx, gy, gz = dyn.gravity_driving(pitch, bank, CHI, xp=ca)
-    az = dyn.normal_acceleration(v, CHI, N, ox, oy, oz, xp=ca)
-    gg = env.casadi_function(margin_mps2).map(n_nodes)
-    g_shape, g_power = gg(ax.T, ay.T, v.T, gx.T, gy.T, gz.T, az.T)
+    node spacings): numbers, or a symbol (then the NLP's parameter).
 
-    def trapezoid(f: ca.SX) -> ca.SX:
-        return 0.5 * h * (f[:-1] + f[1:])
+    One node's state equations and envelope constraints are a small function, mapped over
+    the nodes. With numbers (one solve) the NLP is an MX graph of that map: CasADi derives
+    the small function once, so building 1,000 nodes takes 0.1 s instead of 1.9 s, for
+    IPOPT evaluations about 1.7 times slower (l218-like: 1.4 s in all instead of 2.7 s).
+    With a symbol (windows: built once, solved many times) the map is inlined into SX,
+    slower to build and fastest to evaluate."""
+    x5, p5 = ca.SX.sym("x", 5), ca.SX.sym("p", 5)
+    n, chi, v, ax, ay = x5[0], x5[1], x5[2] * V_SCALE, x5[3] * A_SCALE, x5[4] * A_SCALE
+    ox, oy, oz, pitch, bank = (p5[k] for k in range(5))
+    dn, dchi, dv, dt = dyn.state_derivatives(n, chi, v, ax, ay, oz, xp=ca)
+    gx, gy, gz = dyn.gravity_driving(pitch, bank, chi, xp=ca)
+    az = dyn.normal_acceleration(v, chi, n, ox, oy, oz, xp=ca)
+    g_shape, g_power = env.casadi_function(margin_mps2)(ax, ay, v, gx, gy, gz, az)
+    node = ca.Function(
+        "node", [x5, p5], [ca.vertcat(dn, dchi, dv / V_SCALE, dt), ca.vertcat(g_shape, g_power)]
+    )
 
-    defects = [
-        N[1:] - N[:-1] - trapezoid(dn),
-        CHI[1:] - CHI[:-1] - trapezoid(dchi),
-        (V[1:] - V[:-1]) - trapezoid(dv) / V_SCALE,
-    ]
-    total_time = ca.sum1(trapezoid(dt))
-    rate = ca.sumsqr(ax[1:] - ax[:-1]) + ca.sumsqr(ay[1:] - ay[:-1])
+    sym = ca.SX if isinstance(p, ca.SX) else ca.MX
+    x = sym.sym("x", 5 * n_nodes)  # n, χ, v/V_SCALE, a_x/g, a_y/g: each over all nodes
+    states = ca.reshape(x, n_nodes, 5).T  # (5, nodes)
+    road = ca.reshape(p[: 5 * n_nodes], n_nodes, 5).T
+    h = ca.reshape(p[5 * n_nodes :], 1, n_nodes - 1)
+    rates, g_gg = node.map(n_nodes)(states, road)
+
+    def trapezoid(f):  # rows of f (k, nodes) integrated over each interval: (k, nodes − 1)
+        return 0.5 * ca.repmat(h, f.shape[0], 1) * (f[:, :-1] + f[:, 1:])
+
+    defects = states[0:3, 1:] - states[0:3, :-1] - trapezoid(rates[0:3, :])
+    total_time = ca.sum2(trapezoid(rates[3, :]))
+    accel = states[3:5, :] * A_SCALE
+    rate = ca.sumsqr(accel[:, 1:] - accel[:, :-1])
     return ca.nlpsol(
         "min_time",
         "ipopt",
         {
-            "x": ca.vertcat(N, CHI, V, AX, AY),
+            "x": x,
             "f": total_time + rate_weight * rate,
-            "g": ca.vertcat(*defects, g_shape.T, g_power.T),
-            **({"p": p} if isinstance(p, ca.SX) else {}),
+            "g": ca.vertcat(ca.vec(defects.T), ca.vec(g_gg.T)),  # defects of n, χ, v; then shape, power
+            **({"p": p} if sym is ca.SX else {}),
         },
         {
             "ipopt.print_level": 5 if verbose else 0,
