@@ -100,6 +100,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     rb.add_argument(
         "--preview-noise", type=float, default=0.0, help="noise on the road preview (scaled units)"
     )
+    rb.add_argument(
+        "--survey-noise-m", type=float, default=0.0,
+        help="noisy road data: each controller's map is a GPS survey of the road with this error (m)",
+    )  # fmt: skip
+    rb.add_argument("--surveys", type=int, default=1, help="with --survey-noise-m: surveys (seeds) per cell")
     rb.add_argument("--episodes", type=int, default=1)
     rb.add_argument("--out", required=True, metavar="DIR")
     _rider_args(rb)
@@ -217,13 +222,15 @@ def _study_robustness(args: argparse.Namespace) -> int:
     rows = robustness_study(
         args.road,
         _labelled(args.controllers),
-        args.mus,
-        args.plan_mu,
-        args.preview_noise,
-        args.episodes,
-        _rider(args),
-        _executor(args),
-        args.out,
+        mus=args.mus,
+        plan_mu=args.plan_mu,
+        preview_noise=args.preview_noise,
+        survey_noise_m=args.survey_noise_m,
+        survey_seeds=tuple(range(args.surveys)),
+        episodes=args.episodes,
+        rider=_rider(args),
+        executor=_executor(args),
+        out=args.out,
     )
     print(json.dumps(rows, indent=2))
     return 0

@@ -31,7 +31,8 @@ REPLAY_MARGINS = (0.2, 0.2)  # (lateral m, g-g m/s²) added to the env's for a c
 
 
 def solve_for_env(env: DescentEnv, rider: RiderBike | None = None, margins: tuple[float, float] = (0.0, 0.0)):
-    """The OCP of the env's task: its road, start state, margins (plus ``margins``:
+    """The OCP of the env's task: its road (as its map has it: ``env.map_road``, the road
+    itself unless the env has survey noise), start state, margins (plus ``margins``:
     lateral m, g-g m/s²) and grid (Δs), for ``rider`` (default the env's nominal rider).
     Raises when IPOPT does not converge."""
     from ocp.min_time import OcpOptions, solve_min_time
@@ -46,9 +47,11 @@ def solve_for_env(env: DescentEnv, rider: RiderBike | None = None, margins: tupl
         gg_margin_mps2=cfg.gg_margin_mps2 + margins[1],
         lateral_margin_m=cfg.lateral_margin_m + margins[0],
     )
-    sol = solve_min_time(env.road, rider, options, envelope=env._base_envelope.with_rider(rider))
+    sol = solve_min_time(env.map_road, rider, options, envelope=env._base_envelope.with_rider(rider))
     if not sol.converged:
-        raise RuntimeError(f"OCP on {env.road.name} did not converge ({sol.status}); no optimum to replay")
+        raise RuntimeError(
+            f"OCP on {env.map_road.name} did not converge ({sol.status}); no optimum to replay"
+        )
     return sol
 
 

@@ -137,6 +137,8 @@ def robustness_study(
     mus: tuple[float, ...] = (0.4, 0.5, 0.6, 0.7, 0.75, 0.8, 0.9),
     plan_mu: float = 0.75,
     preview_noise: float = 0.0,
+    survey_noise_m: float = 0.0,
+    survey_seeds: tuple[int, ...] = (0,),
     episodes: int = 1,
     rider: RiderBike | None = None,
     executor=None,
@@ -148,34 +150,42 @@ def robustness_study(
     ``controllers`` maps a label to a spec; the specs ``ocp-open`` and ``ocp`` are planned
     at ``plan_mu`` here (saved to ``out``), ``ocp-resolve`` re-plans at the true μ. The
     reference is the bare optimum at the true μ.
-    ``preview_noise`` adds noise on the road preview (noisy road data, for agents)."""
+    ``preview_noise`` adds noise on the road preview (for agents). ``survey_noise_m``: noisy
+    road data, each controller riding the true road with a GPS survey of it as its map
+    (``EnvConfig.survey_noise_m``: the agents' preview, the OCP controllers' plans), one
+    survey per seed in ``survey_seeds``; the reference stays the optimum on the true road."""
     from baselines.controllers import REPLAY_MARGINS, solve_for_env
     from descent_env.env import DescentEnv
 
     executor, rider = executor or LocalExecutor(), rider or RiderBike()
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    plan_env = DescentEnv(**env_kwargs_from_json({"road": road, **_rider_kwargs(replace(rider, mu=plan_mu))}))
-    plans = {}  # the bare plan (open loop) and the plan with the replay margins (closed loop)
-    for spec, margins in (("ocp-open", (0.0, 0.0)), ("ocp", REPLAY_MARGINS)):
-        plans[spec] = solve_for_env(plan_env, margins=margins).save(folder / f"{spec}_plan_mu{plan_mu:g}.npz")
-    specs = {
-        label: (f"{spec}:{plans[spec]}" if spec in plans else spec) for label, spec in controllers.items()
+    seeds = survey_seeds if survey_noise_m > 0 else (0,)
+    survey = {
+        sd: {"survey_noise_m": survey_noise_m, "survey_seed": sd} if survey_noise_m > 0 else {}
+        for sd in seeds
     }
-    kw = {
-        mu: {
-            "road": road,
-            **_rider_kwargs(replace(rider, mu=mu)),
-            "preview_noise": preview_noise,
-        }
-        for mu in mus
-    }
+    specs = {}  # (label, survey seed) → spec; the OCP plans at plan_mu on each survey
+    for sd in seeds:
+        plan_env = DescentEnv(
+            **env_kwargs_from_json({"road": road, **_rider_kwargs(replace(rider, mu=plan_mu)), **survey[sd]})
+        )
+        plans = {}  # the bare plan (open loop) and the plan with the replay margins (closed loop)
+        for spec, margins in (("ocp-open", (0.0, 0.0)), ("ocp", REPLAY_MARGINS)):
+            name = f"{spec}_plan_mu{plan_mu:g}" + (
+                f"_survey{survey_noise_m:g}m_seed{sd}" if survey[sd] else ""
+            )
+            plans[spec] = solve_for_env(plan_env, margins=margins).save(folder / f"{name}.npz")
+        for label, spec in controllers.items():
+            specs[label, sd] = f"{spec}:{plans[spec]}" if spec in plans else spec
+    kw = {mu: {"road": road, **_rider_kwargs(replace(rider, mu=mu))} for mu in mus}
     reference = executor.map(ocp_task, [{"env_kwargs": kw[mu]} for mu in mus])
     tasks = [
-        {"env_kwargs": kw[mu], "controller": spec, "label": label, "mu": mu, "episodes": episodes}
+        {"env_kwargs": {**kw[mu], "preview_noise": preview_noise, **survey[sd]}, "controller": spec,
+         "label": label, "mu": mu, "survey_seed": sd, "episodes": episodes}
         for mu in mus
-        for label, spec in specs.items()
-    ]
+        for (label, sd), spec in specs.items()
+    ]  # fmt: skip
     results = executor.map(rollout_task, tasks)
     ref = {mu: r["time_s"] for mu, r in zip(mus, reference, strict=True)}
     rows = []
@@ -190,6 +200,8 @@ def robustness_study(
                 "optimal_time_s": best,
                 "time_loss_s": None if t is None or best is None else t - best,
                 "preview_noise": preview_noise,
+                "survey_noise_m": survey_noise_m,
+                "survey_seed": r["survey_seed"],
                 "error": r.get("error"),
             }
         )
@@ -263,16 +275,21 @@ def _plot_robustness(rows: list[dict], path: Path, road: str, plan_mu: float) ->
 
     plt = _pyplot()
     fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
-    for label in dict.fromkeys(r["controller"] for r in rows):
-        sub = sorted((r for r in rows if r["controller"] == label), key=lambda r: r["mu"])
-        mu = [r["mu"] for r in sub]
-        a.plot(mu, [r["finish_rate"] for r in sub], "o-", label=label)
-        b.plot(mu, [np.nan if r["time_loss_s"] is None else r["time_loss_s"] for r in sub], "o-", label=label)
+    for label in dict.fromkeys(r["controller"] for r in rows):  # means over the surveys
+        mus = sorted({r["mu"] for r in rows if r["controller"] == label})
+        cells = [[r for r in rows if r["controller"] == label and r["mu"] == mu] for mu in mus]
+        a.plot(mus, [np.mean([r["finish_rate"] for r in c]) for c in cells], "o-", label=label)
+        losses = [[r["time_loss_s"] for r in c if r["time_loss_s"] is not None] for c in cells]
+        b.plot(mus, [np.mean(x) if x else np.nan for x in losses], "o-", label=label)
     for ax, title in ((a, "finish rate"), (b, "time lost to the OCP at the true μ [s]")):
         ax.axvline(plan_mu, color="0.5", ls=":", lw=0.8)
         ax.set_xlabel("true μ")
         ax.set_title(title)
         ax.grid(alpha=0.3)
     a.legend(fontsize=7)
-    fig.suptitle(f"{road}: planned / trained at μ = {plan_mu:g}")
+    noise = rows[0].get("survey_noise_m") if rows else 0
+    fig.suptitle(
+        f"{road}: planned / trained at μ = {plan_mu:g}"
+        + (f", map from a ±{noise:g} m survey" if noise else "")
+    )
     save_figure(fig, path)

@@ -14,6 +14,7 @@ from descent_env.envelope import Envelope
 from descent_env.loads import Loads
 from descent_env.params import RiderBike, preset
 from descent_env.road import Road
+from descent_env.road_survey import surveyed_road
 from descent_env.road_synthetic import procedural_road
 from descent_env.roads import load_road
 
@@ -52,6 +53,10 @@ class EnvConfig:
     procedural: bool = False  # a new random road (road_synthetic.procedural_road) every episode
     procedural_length_m: float = 1500.0
     procedural_pool: int = 0  # > 0: draw among this many seeded roads, each built once (fast resets)
+    # noisy road data: the preview (and the OCP controllers' plans) come from a GPS survey of
+    # the road with this horizontal error (m, std; road_survey.surveyed_road), the ride from the road
+    survey_noise_m: float = 0.0
+    survey_seed: int = 0
 
 
 class DescentEnv(gym.Env):
@@ -76,7 +81,10 @@ class DescentEnv(gym.Env):
     1 heading error χ/(π/2); 2 speed v/20 m/s; 3-6 the envelope's reach about its interior
     point in m/s² / g: braking, accelerating, left, right; 7 progress s/L; then at each
     preview distance d (default 0, 10, ..., 150 m): Ω_z·20 m, pitch·5, bank·5, w_l/5 m,
-    w_r/5 m. Clipped to ±10.
+    w_r/5 m. Clipped to ±10. Noisy road data: with ``survey_noise_m`` > 0 the preview is read
+    from a GPS survey of the road (:func:`descent_env.road_survey.surveyed_road`, seeded by
+    ``survey_seed``; ``env.map_road``) while the rider rides, and entries 0-7 describe, the
+    true road; ``preview_noise`` adds white noise on the scaled preview instead.
 
     ## Rewards
     −Δt (s) per step, so an episode's return is minus its time. Ending early never pays:
@@ -128,6 +136,9 @@ class DescentEnv(gym.Env):
         self.road: Road = (
             procedural_road(0, cfg.procedural_length_m) if cfg.procedural else load_road(cfg.road)
         )
+        if cfg.survey_noise_m and cfg.procedural:
+            raise ValueError("DescentEnv: survey_noise_m needs a fixed road, not procedural roads")
+        self.map_road: Road = surveyed_road(self.road, cfg.survey_noise_m, seed=cfg.survey_seed)
         self._base_envelope = Envelope.for_rider(cfg.rider)
         self.envelope = self._base_envelope
         self._check(cfg)
@@ -236,7 +247,7 @@ class DescentEnv(gym.Env):
     # ------------------------------------------------------------------ helpers
     def _observation(self) -> np.ndarray:
         return observe(self.road, self.envelope, self.config, self.preview, np.array([self._s]),
-                       self._state[None, :], None, self.np_random)[0]  # fmt: skip
+                       self._state[None, :], None, self.np_random, map_road=self.map_road)[0]  # fmt: skip
 
 
 class DescentVectorEnv(gym.vector.VectorEnv):
@@ -311,7 +322,8 @@ class DescentVectorEnv(gym.vector.VectorEnv):
     def _obs(self) -> np.ndarray:
         mu = self._mu if self.config.mu_range is not None else None
         rng = self._rngs[0] if self.config.preview_noise > 0 else None
-        return observe(self.road, self.envelope, self.config, self.single.preview, self._s, self._y, mu, rng)
+        return observe(self.road, self.envelope, self.config, self.single.preview, self._s, self._y, mu, rng,
+                       map_road=self.single.map_road)  # fmt: skip
 
 
 @functools.lru_cache(maxsize=1024)
@@ -373,12 +385,14 @@ def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np
 
 def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray, s: np.ndarray, y: np.ndarray,
             mu: np.ndarray | None, rng: np.random.Generator | None, start_m: np.ndarray | None = None,
-            end_m: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+            end_m: np.ndarray | None = None, map_road: Road | None = None) -> np.ndarray:  # fmt: skip
     """Observations (N, 8 + 5 P) of N riders (see the env card); ``start_m``/``end_m``:
     each rider's start and finish (default the road's ends) for the progress entry, and
-    the preview held at the finish."""
+    the preview held at the finish; ``map_road``: the road the preview is read from (a
+    survey of ``road`` on its grid; default ``road`` itself)."""
     n = len(s)
     table, geom = _road_args(road)
+    ptable = table if map_road is None or map_road is road else _road_args(map_road)[0]
     coef, grid, par = envelope.kernel_args
     noise = (
         rng.normal(0.0, cfg.preview_noise, (n, 5 * len(preview)))
@@ -388,8 +402,9 @@ def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray,
     start = np.zeros(n) if start_m is None else np.ascontiguousarray(start_m, dtype=float)
     end = np.full(n, road.length_m) if end_m is None else np.ascontiguousarray(end_m, dtype=float)
     s, y = np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(y, dtype=float)
-    return kernels.observe_many(s, y, _mu_of(envelope, mu, n), start, end, end_m is not None, preview, table,
-                                geom, coef, grid, par, cfg.gg_margin_mps2, noise, OBS_BOUND)  # fmt: skip
+    mu, clamp = _mu_of(envelope, mu, n), end_m is not None
+    return kernels.observe_many(s, y, mu, start, end, clamp, preview, table, ptable, geom, coef, grid, par,
+                                cfg.gg_margin_mps2, noise, OBS_BOUND)  # fmt: skip
 
 
 _NO_NOISE = np.zeros((0, 0))

@@ -12,12 +12,14 @@ class CenterlineController:
     """Speed target from the curvature ahead (lateral at ``grip_share`` of μg, braking at
     ``brake_mps2``), tracked with the target's own deceleration plus k_v (v* − v), and a
     lateral law that steers back to the centerline:
-    a_y = v² (Ω_z + k_χ (χ_d − χ)), χ_d = −k_n n (from dχ/ds ≈ a_y/v² − Ω_z, dn/ds ≈ χ)."""
+    a_y = v² (Ω_z + k_χ (χ_d − χ)), χ_d = −k_n n (from dχ/ds ≈ a_y/v² − Ω_z, dn/ds ≈ χ).
+    The speed target is planned on the env's map (``env.map_road``: a survey when the env
+    has noisy road data); the steering feels the road under the wheels."""
 
     def __init__(self, env: DescentEnv, grip_share: float = 0.6, brake_mps2: float = 2.5,
                  k_n: float = 0.15, k_chi: float = 0.6, k_v: float = 2.0) -> None:  # fmt: skip
         self.env = env
-        road = env.road
+        road = env.map_road
         mu_g = env.config.rider.mu * GRAVITY_MPS2
         k = np.maximum(np.abs(road.omega_z), 1e-4)
         v_curve = np.minimum(np.sqrt(grip_share * mu_g / k), 30.0)

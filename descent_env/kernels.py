@@ -252,9 +252,11 @@ def advance_many(s, y, actions, mu, end, table, geom, coef, mu_grid, par, cfg):
 
 
 @njit(cache=True, error_model="numpy")
-def observe_many(s, y, mu, start, end, clamp, preview, table, geom, coef, mu_grid, par, margin, noise, bound):
-    """Observations (N, 8 + 5 P) of N riders, float32 (see the env card): noise (N, 5 P)
-    added to the scaled preview when it has rows; NaN → 0, then clipped to ±bound."""
+def observe_many(s, y, mu, start, end, clamp, preview, table, ptable, geom, coef, mu_grid, par, margin, noise,
+                 bound):  # fmt: skip
+    """Observations (N, 8 + 5 P) of N riders, float32 (see the env card); the preview read
+    from ``ptable`` (the road as the rider's map has it, on the same grid), noise (N, 5 P)
+    added to it when noise has rows; NaN → 0, then clipped to ±bound."""
     n_riders, n_prev = s.size, preview.size
     out = np.empty((n_riders, 8 + 5 * n_prev), dtype=np.float32)
     obs = np.empty(8 + 5 * n_prev)
@@ -275,7 +277,7 @@ def observe_many(s, y, mu, start, end, clamp, preview, table, geom, coef, mu_gri
                 at = min(at, end[r])
             i, w = _cell(at, geom)
             for q in range(5):
-                obs[8 + q * n_prev + p] = _at(table, i, w, PREVIEW_COLUMNS[q]) * PREVIEW_SCALE[q]
+                obs[8 + q * n_prev + p] = _at(ptable, i, w, PREVIEW_COLUMNS[q]) * PREVIEW_SCALE[q]
         if noise.shape[0] > 0:
             obs[8:] += noise[r]
         for k in range(obs.size):

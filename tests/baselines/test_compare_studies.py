@@ -92,3 +92,17 @@ def test_rollout_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert out["mean_time_s"] == pytest.approx(out["per_episode"][0]["time_s"])
     assert main(["rollout", "redebus", "--controller", "sb3:/no/such/run"]) == 2
     assert "no such model file" in capsys.readouterr().err
+
+
+def test_noisy_road_data_costs_the_planners_time(tmp_path) -> None:
+    # plans made on a GPS survey (2 m error) and replayed on the true road: no better than
+    # the optimum on the true road, and worse than the plan made on it
+    kwargs = {"mus": (0.75,), "executor": LocalExecutor(1), "out": tmp_path}
+    exact = robustness_study("l218-like", {"closed": "ocp"}, **kwargs)[0]
+    rows = robustness_study("l218-like", {"closed": "ocp"}, survey_noise_m=2.0, survey_seeds=(0, 1), **kwargs)
+    assert [r["survey_seed"] for r in rows] == [0, 1] and all(r["survey_noise_m"] == 2.0 for r in rows)
+    for r in rows:
+        assert r["optimal_time_s"] == pytest.approx(exact["optimal_time_s"])  # the reference: the true road
+        assert r["finish_rate"] == 1.0 and r["time_loss_s"] > exact["time_loss_s"] + 0.2
+    assert rows[0]["time_s"] != rows[1]["time_s"]  # two surveys, two maps
+    assert (tmp_path / "ocp_plan_mu0.75_survey2m_seed1.npz").exists()
