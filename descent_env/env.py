@@ -181,6 +181,7 @@ class DescentEnv(gym.Env):
                 if cfg.procedural_pool
                 else procedural_road(seed, cfg.procedural_length_m)
             )
+            self.map_road = self.road  # (no survey noise on procedural roads)
             self.max_steps = cfg.max_steps or int(4 * self.road.length_m / cfg.ds_m) + 10
         s0 = float(self.np_random.uniform(0, 0.8 * self.road.length_m)) if cfg.random_start else 0.0
         self._s = s0
