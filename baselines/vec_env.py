@@ -1,6 +1,6 @@
 """Stable-Baselines3 vectorised envs over the descent env.
 
-:class:`DescentSB3VecEnv` steps N riders on one road together through the env's numpy
+:class:`DescentSB3VecEnv` steps N riders on one road together through the env's compiled
 array core (the same ``advance``/``observe`` as :class:`~descent_env.env.DescentEnv`), with
 SB3's conventions: a finished rider is reset in the same step, its last observation goes
 to ``info["terminal_observation"]`` and its episode's return, length and time to

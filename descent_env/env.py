@@ -378,9 +378,12 @@ def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np
         s, y, actions, _mu_of(envelope, mu, n), end, table, geom, coef, grid, par, _config_args(cfg)
     )
     out = {"y": y_new, "s": s_new}
-    for k, name in enumerate(kernels.STEP_FIELDS):
-        out[name] = f[:, k] > 0.5 if name in ("clipped", "finished", "crashed", "stalled") else f[:, k]
+    col = {name: f[:, k] for k, name in enumerate(kernels.STEP_FIELDS)}
     out["requested_mps2"], out["applied_mps2"] = f[:, 1:3], f[:, 3:5]
+    for name in ("reward", "usage", "reward_time", "reward_penalty"):
+        out[name] = col[name]
+    for name in ("clipped", "finished", "crashed", "stalled"):
+        out[name] = col[name] > 0.5
     return out
 
 

@@ -1,5 +1,6 @@
-"""The g-g envelope: the exact small database, and its vectorised queries (numpy) and
-smooth constraint (CasADi), written once (DESIGN §4).
+"""The g-g envelope: the exact small database, and its vectorised queries (a numpy API
+over the compiled point kernels of :mod:`descent_env.kernels`, which the env's step
+calls directly) and smooth constraint (CasADi), written once (DESIGN §4).
 
 Reduced coordinates (see :mod:`descent_env.gg_table`): per unit mass, the normal load is
 ``nu = a_z − g_z`` and the tyre force over the normal load is
