@@ -1,12 +1,13 @@
 """Stable-Baselines3 vectorised envs over the descent env.
 
-:class:`DescentSB3VecEnv` steps N riders on one road together through the env's compiled
-array core (the same ``advance``/``observe`` as :class:`~descent_env.env.DescentEnv`), with
-SB3's conventions: a finished rider is reset in the same step, its last observation goes
-to ``info["terminal_observation"]`` and its episode's return, length and time to
+:class:`DescentSB3VecEnv` steps N riders together through the env's vector env
+(:class:`~descent_env.env.DescentVectorEnv`: the compiled ``advance``/``observe`` of
+:class:`~descent_env.env.DescentEnv`, one road or a pool of procedural roads), with SB3's
+conventions: a finished rider is reset in the same step, its last observation goes to
+``info["terminal_observation"]`` and its episode's return, length and time to
 ``info["episode"]`` (as SB3's Monitor writes them). :func:`make_vec_env` picks it, or
-SB3's DummyVecEnv of monitored DescentEnvs where the vector core does not cover the
-options (procedural roads; mass, C_dA or power randomisation).
+SB3's DummyVecEnv of monitored DescentEnvs where the vector env does not cover the
+options (fresh procedural roads every episode; mass, C_dA or power randomisation).
 """
 
 from __future__ import annotations
@@ -17,11 +18,11 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from descent_env.env import DescentEnv, DescentVectorEnv, advance
+from descent_env.env import DescentEnv, DescentVectorEnv
 
 
 class DescentSB3VecEnv(VecEnv):
-    """N riders on one road, SB3's VecEnv API, same-step autoreset."""
+    """N riders (one road or a procedural pool), SB3's VecEnv API, same-step autoreset."""
 
     def __init__(self, num_envs: int = 8, seed: int | None = None, **env_kwargs: Any) -> None:
         self.core = DescentVectorEnv(num_envs, **env_kwargs)
@@ -47,12 +48,11 @@ class DescentSB3VecEnv(VecEnv):
         core, a = self.core, self._actions
         if not np.isfinite(a).all():
             raise ValueError("DescentSB3VecEnv.step: actions must be finite")
-        end, max_steps = self._limits()
-        out = advance(core.road, core.envelope, core.config, core._s, core._y, a, core._mu, end)
+        out = core._advance(a)
         core._y, core._s = out["y"], out["s"]
         core._steps += 1
         terminated = out["crashed"] | out["stalled"] | out["finished"]
-        truncated = ~terminated & (core._steps >= max_steps)
+        truncated = ~terminated & (core._steps >= core._max_steps)
         done = terminated | truncated
         self._returns += out["reward"]
         self._lengths += 1
@@ -83,10 +83,6 @@ class DescentSB3VecEnv(VecEnv):
             obs = core._obs()
         return obs, out["reward"].astype(np.float32), done, infos
 
-    def _limits(self) -> tuple[np.ndarray | None, int]:
-        """Each rider's finish line (None: the road's end) and step cap."""
-        return None, self.core.single.max_steps
-
     def close(self) -> None:
         pass
 
@@ -107,68 +103,12 @@ class DescentSB3VecEnv(VecEnv):
         return [wrapper_class is Monitor for _ in self._get_indices(indices)]
 
 
-class PooledRoadsVecEnv(DescentSB3VecEnv):
-    """N riders batched on a pool of K procedural roads: the roads joined end to end into one
-    (:func:`descent_env.road.concatenate`), each rider on its own road, drawn anew at each
-    reset, finishing at that road's end. Same core, same step, one road lookup for all."""
-
-    def __init__(
-        self, num_envs: int = 8, seed: int | None = None, pool: int = 256, **env_kwargs: Any
-    ) -> None:
-        from descent_env.env import _pooled_road
-        from descent_env.road import concatenate
-
-        length = float(env_kwargs.get("procedural_length_m", 1500.0))
-        kwargs = {k: v for k, v in env_kwargs.items() if k not in ("procedural", "procedural_pool", "road")}
-        super().__init__(num_envs, seed=seed, road="l218-like", **kwargs)
-        roads = [_pooled_road(k, length) for k in range(pool)]
-        joined, self._starts, self._ends = concatenate(roads, f"{pool} procedural roads")
-        core = self.core
-        core.road = core.single.road = joined
-        self._road_of = np.zeros(num_envs, dtype=int)
-        self._start = np.zeros(num_envs)
-        self._end = np.zeros(num_envs)
-        self._max_steps = np.zeros(num_envs, dtype=int)
-        core._reset_one = self._reset_one  # the core's resets go through the pool
-        core._obs = self._obs
-
-    def _reset_one(self, i: int) -> None:
-        core = self.core
-        rng = core._rngs[i]
-        k = int(rng.integers(len(self._starts)))
-        self._road_of[i], self._start[i], self._end[i] = k, self._starts[k], self._ends[k]
-        length = self._end[i] - self._start[i]
-        start = float(rng.uniform(0, 0.8 * length)) if core.config.random_start else 0.0
-        core._s[i] = self._start[i] + start
-        core._y[i] = (core.config.n0_m, 0.0, core.config.v0_mps, 0.0)
-        core._steps[i] = 0
-        self._max_steps[i] = core.config.max_steps or int(4 * length / core.config.ds_m) + 10
-        if core.config.mu_range is not None:
-            core._mu[i] = float(rng.uniform(*core.config.mu_range))
-
-    def _obs(self) -> np.ndarray:
-        from descent_env.env import observe
-
-        core = self.core
-        mu = core._mu if core.config.mu_range is not None else None
-        rng = core._rngs[0] if core.config.preview_noise > 0 else None
-        return observe(core.road, core.envelope, core.config, core.single.preview, core._s, core._y, mu, rng,
-                       self._start, self._end)  # fmt: skip
-
-    def _limits(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._end, self._max_steps
-
-
 def make_vec_env(num_envs: int, seed: int | None = None, **env_kwargs: Any) -> VecEnv:
     """The fast batched env where it covers ``env_kwargs`` (a procedural pool too), else
     monitored DescentEnvs."""
+    one_road = not env_kwargs.get("procedural") or env_kwargs.get("procedural_pool")
     others = all(env_kwargs.get(k) is None for k in ("mass_range_kg", "cda_range_m2", "power_range_w"))
-    if env_kwargs.get("procedural") and env_kwargs.get("procedural_pool") and others:
-        return PooledRoadsVecEnv(num_envs, seed=seed, pool=int(env_kwargs["procedural_pool"]), **env_kwargs)
-    batched = not env_kwargs.get("procedural") and all(
-        env_kwargs.get(k) is None for k in ("mass_range_kg", "cda_range_m2", "power_range_w")
-    )
-    if batched:
+    if one_road and others:
         return DescentSB3VecEnv(num_envs, seed=seed, **env_kwargs)
     from stable_baselines3.common.monitor import Monitor
 

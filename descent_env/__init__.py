@@ -1,7 +1,9 @@
 """descent_env: the road model, the shared dynamics, the g-g envelope and the Gymnasium env.
 
-Importing the package registers ``descent_env/Descent-v0`` (``l218-like``) and one id per
-bundled road, ``descent_env/Descent-<road>-v0``.
+Importing the package registers ``descent_env/Descent-v0`` (``l218-like``), one id per
+bundled road, ``descent_env/Descent-<road>-v0``, and ``descent_env/Descent-procedural-v0``;
+each with the batched vector entry point (``gym.make_vec(..., vectorization_mode=
+"vector_entry_point")``; procedural roads batch as a ``procedural_pool``).
 """
 
 from gymnasium.envs.registration import register as _register
@@ -15,10 +17,14 @@ _register(
 )
 for _name in _BUNDLED:
     _register(
-        id=f"descent_env/Descent-{_name}-v0", entry_point="descent_env.env:DescentEnv", kwargs={"road": _name}
+        id=f"descent_env/Descent-{_name}-v0",
+        entry_point="descent_env.env:DescentEnv",
+        vector_entry_point="descent_env.env:DescentVectorEnv",
+        kwargs={"road": _name},
     )
 _register(
     id="descent_env/Descent-procedural-v0",
     entry_point="descent_env.env:DescentEnv",
+    vector_entry_point="descent_env.env:DescentVectorEnv",
     kwargs={"procedural": True},
 )

@@ -252,40 +252,63 @@ class DescentEnv(gym.Env):
 
 
 class DescentVectorEnv(gym.vector.VectorEnv):
-    """N riders on the same road, stepped together in numpy: the same array core as
-    :class:`DescentEnv` (``advance``, ``observe``), so each sub-env equals a DescentEnv
-    seeded with ``seed + i``. Autoreset mode NEXT_STEP (Gymnasium's default): the step after
-    an episode ends resets that rider, returns its first observation with reward 0, and
-    ignores its action. Randomised μ is per rider; mass, C_dA and power ranges are not
-    supported here yet."""
+    """N riders stepped together: the same array core as :class:`DescentEnv` (``advance``,
+    ``observe``), so each sub-env equals a DescentEnv seeded with ``seed + i``. All ride
+    one road, or with ``procedural=True, procedural_pool=K`` each its own road of the pool
+    (drawn at each reset as DescentEnv draws it): the K roads joined end to end into one
+    ribbon (:func:`descent_env.road.concatenate`), every rider with its own start and finish
+    line, so one road lookup serves all. Autoreset mode NEXT_STEP (Gymnasium's default): the
+    step after an episode ends resets that rider, returns its first observation with reward
+    0, and ignores its action. Randomised μ is per rider; mass, C_dA and power ranges are
+    not supported here yet. ``info["s_m"]`` is along the joined road for a pool."""
 
     metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 8, **kwargs: Any) -> None:
         self.single = DescentEnv(**kwargs)
         cfg = self.single.config
-        if cfg.procedural:
-            raise ValueError("DescentVectorEnv: all riders share one road; procedural roads need DescentEnv")
+        if cfg.procedural and not cfg.procedural_pool:
+            raise ValueError(
+                "DescentVectorEnv: fresh procedural roads every episode need DescentEnv; "
+                "batch a pool of them with procedural_pool=K"
+            )
         if any(r is not None for r in (cfg.mass_range_kg, cfg.cda_range_m2, cfg.power_range_w)):
             raise ValueError(
                 "DescentVectorEnv: only mu_range is randomised per rider; use DescentEnv for the others"
             )
-        self.num_envs = int(num_envs)
-        self.config, self.road, self.envelope = cfg, self.single.road, self.single.envelope
+        self.num_envs = n = int(num_envs)
+        self.config, self.envelope = cfg, self.single.envelope
+        if cfg.procedural:
+            from descent_env.road import concatenate
+
+            roads = [_pooled_road(k, cfg.procedural_length_m) for k in range(cfg.procedural_pool)]
+            self.road, self._starts, self._ends = concatenate(roads, f"{len(roads)} procedural roads")
+            self.map_road = self.road
+        else:
+            self.road, self.map_road = self.single.road, self.single.map_road
+            self._starts, self._ends = np.zeros(1), np.array([self.road.length_m])
         self.single_observation_space = self.single.observation_space
         self.single_action_space = self.single.action_space
-        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
-        self._rngs = [np.random.default_rng() for _ in range(self.num_envs)]
-        self._s = np.zeros(self.num_envs)
-        self._y = np.zeros((self.num_envs, 4))
-        self._mu = np.full(self.num_envs, cfg.rider.mu)
-        self._steps = np.zeros(self.num_envs, dtype=int)
-        self._done = np.zeros(self.num_envs, dtype=bool)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
+        self._rngs = [np.random.default_rng() for _ in range(n)]
+        self._s = np.zeros(n)
+        self._y = np.zeros((n, 4))
+        self._mu = np.full(n, cfg.rider.mu)
+        self._start, self._end = np.zeros(n), np.full(n, self._ends[0])  # each rider's own road
+        self._max_steps = np.full(n, self.single.max_steps)
+        self._steps = np.zeros(n, dtype=int)
+        self._done = np.zeros(n, dtype=bool)
 
     def _reset_one(self, i: int) -> None:
         cfg, rng = self.config, self._rngs[i]
-        self._s[i] = float(rng.uniform(0, 0.8 * self.road.length_m)) if cfg.random_start else 0.0
+        if cfg.procedural:  # the pool's road this rider draws, as DescentEnv.reset draws it
+            k = int(rng.integers(cfg.procedural_pool))
+            self._start[i], self._end[i] = self._starts[k], self._ends[k]
+            length = self._end[i] - self._start[i]
+            self._max_steps[i] = cfg.max_steps or int(4 * length / cfg.ds_m) + 10
+        length = self._end[i] - self._start[i]
+        self._s[i] = self._start[i] + (float(rng.uniform(0, 0.8 * length)) if cfg.random_start else 0.0)
         self._y[i] = (cfg.n0_m, 0.0, cfg.v0_mps, 0.0)
         self._steps[i] = 0
         if cfg.mu_range is not None:
@@ -308,23 +331,28 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         live = ~self._done
         for i in np.flatnonzero(self._done):  # NEXT_STEP autoreset: these only reset now
             self._reset_one(i)
-        out = advance(self.road, self.envelope, self.config, self._s, self._y, a, self._mu)
+        out = self._advance(a)
         self._y = np.where(live[:, None], out["y"], self._y)
         self._s = np.where(live, out["s"], self._s)
         self._steps += live
         terminated = live & (out["crashed"] | out["stalled"] | out["finished"])
-        truncated = live & ~terminated & (self._steps >= self.single.max_steps)
+        truncated = live & ~terminated & (self._steps >= self._max_steps)
         reward = np.where(live, out["reward"], 0.0)
         self._done = terminated | truncated
         info = {k: out[k] for k in ("finished", "crashed", "stalled", "clipped", "usage")}
         info.update(t_s=self._y[:, 3].copy(), s_m=self._s.copy(), v_mps=self._y[:, 2].copy())
         return self._obs(), reward, terminated, truncated, info
 
+    def _advance(self, actions: np.ndarray) -> dict[str, np.ndarray]:
+        """One step of every rider (the core's ``advance``), each to its own finish line."""
+        return advance(self.road, self.envelope, self.config, self._s, self._y, actions, self._mu, self._end)
+
     def _obs(self) -> np.ndarray:
         mu = self._mu if self.config.mu_range is not None else None
         rng = self._rngs[0] if self.config.preview_noise > 0 else None
+        pool = (self._start, self._end) if self.config.procedural else (None, None)
         return observe(self.road, self.envelope, self.config, self.single.preview, self._s, self._y, mu, rng,
-                       map_road=self.single.map_road)  # fmt: skip
+                       *pool, map_road=self.map_road)  # fmt: skip
 
 
 @functools.lru_cache(maxsize=1024)

@@ -52,16 +52,15 @@ def test_pooled_procedural_riders_match_the_scalar_env_on_their_roads() -> None:
     """Riders batched on a pool of procedural roads: each rider draws the road a scalar env
     with the same pool and seed draws, and rides it the same (the pool's joined road is
     resampled on a 1 m grid: agreement to the interpolation, not bit for bit)."""
-    from baselines.vec_env import PooledRoadsVecEnv
-
     kw = {"procedural": True, "procedural_pool": 5, "procedural_length_m": 600.0}
     vec = make_vec_env(2, seed=3, **kw)
-    assert isinstance(vec, PooledRoadsVecEnv)
+    assert isinstance(vec, DescentSB3VecEnv)
+    core = vec.core
     singles = [DescentEnv(**kw) for _ in range(2)]
     obs = vec.reset()
     for i, env in enumerate(singles):
         o, _ = env.reset(seed=3 + i)
-        assert vec._end[i] - vec._start[i] == pytest.approx(env.road.length_m, abs=1.0)
+        assert core._end[i] - core._start[i] == pytest.approx(env.road.length_m, abs=1.0)
         np.testing.assert_allclose(obs[i], o, atol=2e-3)
     a = np.tile(np.array([[0.1, 0.0]], dtype=np.float32), (2, 1))  # no steering: a crash
     ended = [False, False]

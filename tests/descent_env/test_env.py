@@ -224,10 +224,18 @@ def test_procedural_roads_are_seeded_and_plausible(envelopes) -> None:
         assert 0.02 <= road.mean_grade <= 0.12
         assert road.min_radius_m >= 8.0 * 0.99
         assert 4.0 <= road.width_m.min() <= road.width_m.max() <= 7.0
-    from descent_env.env import DescentVectorEnv
+    from descent_env.env import DescentEnv, DescentVectorEnv
 
-    with pytest.raises(ValueError, match="procedural"):
+    with pytest.raises(ValueError, match="procedural_pool"):
         DescentVectorEnv(num_envs=2, procedural=True)
+    # a pool batches: each rider on the road of the pool a scalar env seeded alike draws
+    vec = gym.make_vec("descent_env/Descent-procedural-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                       procedural_pool=4, procedural_length_m=500.0).unwrapped  # fmt: skip
+    vec.reset(seed=5)
+    for i in range(3):
+        single = DescentEnv(procedural=True, procedural_pool=4, procedural_length_m=500.0)
+        single.reset(seed=5 + i)
+        assert vec._end[i] - vec._start[i] == pytest.approx(single.road.length_m, abs=1.0)
 
 
 def test_a_procedural_pool_reuses_its_seeded_roads() -> None:
