@@ -229,11 +229,14 @@ def test_procedural_roads_are_seeded_and_plausible(envelopes) -> None:
     with pytest.raises(ValueError, match="procedural_pool"):
         DescentVectorEnv(num_envs=2, procedural=True)
     # a pool batches: each rider on the road of the pool a scalar env seeded alike draws
-    vec = gym.make_vec("descent_env/Descent-procedural-v0", num_envs=3, vectorization_mode="vector_entry_point",
-                       procedural_pool=4, procedural_length_m=500.0).unwrapped  # fmt: skip
+    pool = {"procedural_pool": 4, "procedural_length_m": 500.0}
+    vec = gym.make_vec(
+        "descent_env/Descent-procedural-v0", 3, vectorization_mode="vector_entry_point", **pool
+    )
+    vec = vec.unwrapped
     vec.reset(seed=5)
     for i in range(3):
-        single = DescentEnv(procedural=True, procedural_pool=4, procedural_length_m=500.0)
+        single = DescentEnv(procedural=True, **pool)
         single.reset(seed=5 + i)
         assert vec._end[i] - vec._start[i] == pytest.approx(single.road.length_m, abs=1.0)
 
