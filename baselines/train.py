@@ -94,10 +94,10 @@ def train(
     model.set_logger(configure(str(folder), formats))
     callbacks = [CheckpointCallback(max(eval_freq_steps // n, 1), str(folder / "checkpoints"), "model")]
     if eval_road is not None:
-        held_out = (
-            {**env_kwargs, "road": "l218-like", "procedural": True}
+        held_out = (  # the task from its start: no random starts in evaluation
+            {**env_kwargs, "road": "l218-like", "procedural": True, "random_start": False}
             if eval_road == "procedural"
-            else {**env_kwargs, "road": eval_road, "procedural": False}
+            else {**env_kwargs, "road": eval_road, "procedural": False, "random_start": False}
         )
         eval_vec = make_vec_env(1, seed=10_000 + seed, **held_out)
         if spec["normalize_reward"]:
