@@ -148,11 +148,10 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _rollout(args: argparse.Namespace) -> int:
-    from baselines.controllers import make_controller
+    from baselines.controllers import env_for, make_controller
     from baselines.rollout import rollout, summarise
-    from descent_env.env import DescentEnv
 
-    env = DescentEnv(road=args.road, rider=_rider(args))
+    env = env_for(args.controller, road=args.road, rider=_rider(args))
     rows = rollout(env, make_controller(args.controller, env), args.episodes, args.seed)
     out = {"road": env.road.name, "controller": args.controller, **summarise(rows), "per_episode": rows}
     if args.json:

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.controllers import make_controller, solve_for_env
+from baselines.controllers import env_for, make_controller, solve_for_env
 from baselines.rollout import rollout, summarise
 from descent_env.env import DescentEnv
 
@@ -42,7 +42,8 @@ def compare(
     ]
     traces = {}
     for spec in specs:
-        episodes_rows = rollout(env, make_controller(spec, env), episodes, seed, trace=True)
+        ridden = env_for(spec, **{"road": road, **(env_kwargs or {})})  # the task as spec observes it
+        episodes_rows = rollout(ridden, make_controller(spec, ridden), episodes, seed, trace=True)
         summary = summarise(episodes_rows)
         t = summary["mean_time_s"]
         rows.append(

@@ -19,6 +19,7 @@ Specs for :func:`make_controller` (and the CLI's ``--controller``):
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -113,6 +114,17 @@ class Policy:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return self.agent.act(obs)
+
+
+def env_for(spec: str, **env_kwargs: Any) -> DescentEnv:
+    """The env of a task (``env_kwargs``) as ``spec`` observes it: an agent's own preview
+    (:func:`baselines.train.observation_kwargs`) unless the task sets one."""
+    kind, _, arg = spec.partition(":")
+    if kind == "sb3" and arg:
+        from baselines.train import observation_kwargs
+
+        env_kwargs = {**observation_kwargs(arg), **env_kwargs}
+    return DescentEnv(**env_kwargs)
 
 
 def make_controller(spec: str, env: DescentEnv):

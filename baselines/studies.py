@@ -42,11 +42,10 @@ def ocp_task(task: dict) -> dict:
 
 def rollout_task(task: dict) -> dict:
     """``task["controller"]`` rolled out ``task["episodes"]`` times in the env task."""
-    from baselines.controllers import make_controller
+    from baselines.controllers import env_for, make_controller
     from baselines.rollout import rollout, summarise
-    from descent_env.env import DescentEnv
 
-    env = DescentEnv(**env_kwargs_from_json(task["env_kwargs"]))
+    env = env_for(task["controller"], **env_kwargs_from_json(task["env_kwargs"]))
     try:
         rows = rollout(
             env, make_controller(task["controller"], env), task.get("episodes", 1), task.get("seed", 0)

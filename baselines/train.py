@@ -185,11 +185,7 @@ def load_agent(path: str | Path) -> Agent:
         zip_path = path
     if not zip_path.is_file():
         raise FileNotFoundError(f"{zip_path}: no such model file")
-    meta_path = folder / META
-    if not meta_path.is_file() and folder.name in ("best", "checkpoints"):
-        meta_path = folder.parent / META
-    if not meta_path.is_file():
-        raise FileNotFoundError(f"{meta_path}: the model's meta.json (written by descent train) is missing")
+    meta_path = _meta_path(folder)
     meta = json.loads(meta_path.read_text())
     if meta.get("hyperparams_version") != VERSION:
         raise ValueError(
@@ -200,6 +196,23 @@ def load_agent(path: str | Path) -> Agent:
     if int(model.observation_space.shape[0]) != meta["observation_dim"]:
         raise ValueError(f"{zip_path}: observation size differs from {meta_path}")
     return Agent(model, meta, zip_path)
+
+
+def _meta_path(folder: Path) -> Path:
+    meta_path = folder / META
+    if not meta_path.is_file() and folder.name in ("best", "checkpoints"):
+        meta_path = folder.parent / META
+    if not meta_path.is_file():
+        raise FileNotFoundError(f"{meta_path}: the model's meta.json (written by descent train) is missing")
+    return meta_path
+
+
+def observation_kwargs(path: str | Path) -> dict[str, Any]:
+    """The env options that shape a trained model's observations (its preview), from its
+    run's meta.json: an env built with them observes the road as the model was trained to."""
+    path = Path(path)
+    meta = json.loads(_meta_path(path if path.is_dir() else path.parent).read_text())
+    return {k: tuple(v) for k, v in meta["env_kwargs"].items() if k == "preview_m"}
 
 
 def plot_learning_curves(runs: list[str | Path], path: str | Path, optimum_s: float | None = None) -> Path:

@@ -85,3 +85,25 @@ def test_train_cli_rejects_an_unknown_algorithm(tmp_path, capsys) -> None:
 
     assert main(["train", "redebus", "--algo", "dqn", "--timesteps", "10", "--out", str(tmp_path)]) == 2
     assert "unknown algorithm 'dqn'" in capsys.readouterr().err
+
+
+def test_an_agent_with_its_own_preview_rides_through_the_studies(tmp_path) -> None:
+    from baselines.controllers import env_for
+    from baselines.studies import rollout_task
+
+    preview = (0.0, 5.0, 20.0, 60.0)
+    tiny = {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
+    path = train("redebus", "ppo", 256, 0, tmp_path, env_kwargs={"preview_m": preview}, eval_road=None,
+                 n_envs=2, progress_bar=False, overrides=tiny)  # fmt: skip
+    env = env_for(f"sb3:{path}", road="redebus")
+    assert env.config.preview_m == preview and env.observation_space.shape == (8 + 5 * len(preview),)
+    # the same task, as the agent observes it: the study's rollout equals a direct one
+    row = rollout_task({"env_kwargs": {"road": "redebus"}, "controller": f"sb3:{path}"})
+    agent, obs = load_agent(path), env.reset(seed=0)[0]
+    total = 0.0
+    for _ in range(1000):
+        obs, reward, term, trunc, _ = env.step(agent.act(obs))
+        total += reward
+        if term or trunc:
+            break
+    assert row["mean_return"] == pytest.approx(total, rel=1e-12)
