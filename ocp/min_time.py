@@ -368,14 +368,13 @@ def _solve_in_windows(
         opts = replace(options, grid_s_m=s[a : a + size], nodes=None, spacing_m=None, s_start_m=None,
                        s_end_m=None, window_m=None, corner_rounding_deg=0.0, **start, **ends)  # fmt: skip
         guess = warm_start
-        if warm_start is None and previous is not None:  # the previous window's overlap, then QSS
+        if warm_start is None and previous is not None:  # the first half of the overlap, then QSS
             grid = opts.grid_s_m
             qss = _qss_guess(road, env, grid, opts, *_lateral_bounds(road, grid, opts)[2:])
-            m = int(0.5 * len(previous[0]))
-            guess = {key: getattr(qss, key).copy() for key in keys}
-            for i, key in enumerate(keys):
-                guess[key][:m] = previous[2][i][:m]
-            guess = SimpleNamespace(s_m=grid, **guess)
+            m = len(previous["s_m"]) // 2
+            guess = SimpleNamespace(
+                s_m=grid, **{key: np.concatenate([previous[key][:m], getattr(qss, key)[m:]]) for key in keys}
+            )
         sol = solve_min_time(road, rider, opts, env, guess)
         for key in stats:
             stats[key] += getattr(sol, key)
@@ -386,13 +385,13 @@ def _solve_in_windows(
             status = f"window {k + 1}/{k_windows} ({s[a]:.0f}-{sol.s_m[-1]:.0f} m): {sol.status}"
             converged = False
         if previous is not None:  # the previous window's overlap against this window, its first half
-            s_prev, v_prev = previous[0], previous[1]
-            half = s_prev <= 0.5 * (s_prev[0] + s_prev[-1])
-            mismatch.append(float(np.abs(v_prev[half] - np.interp(s_prev[half], sol.s_m, sol.v_mps)).max()))
+            s_prev = previous["s_m"][: len(previous["s_m"]) // 2]
+            v_prev = previous["v_mps"][: len(s_prev)]
+            mismatch.append(float(np.abs(v_prev - np.interp(s_prev, sol.s_m, sol.v_mps)).max()))
         j = size if last else firsts[k + 1] - a  # the handover node in this window
         for key in keys:
             kept[key].append(getattr(sol, key)[:j])
-        previous = (sol.s_m[j:], sol.v_mps[j:], [getattr(sol, key)[j:] for key in keys])
+        previous = {key: getattr(sol, key)[j:] for key in ("s_m", *keys)}
         if not last:
             start = {"n0_m": sol.n_m[j], "chi0_rad": sol.chi_rad[j], "v0_mps": sol.v_mps[j]}
     _, _, line, band = _lateral_bounds(road, s, options)
