@@ -209,9 +209,13 @@ def _meta_path(folder: Path) -> Path:
 
 def observation_kwargs(path: str | Path) -> dict[str, Any]:
     """The env options that shape a trained model's observations (its preview), from its
-    run's meta.json: an env built with them observes the road as the model was trained to."""
+    run's meta.json: an env built with them observes the road as the model was trained to.
+    Empty where there is no run there (loading it then says what is missing)."""
     path = Path(path)
-    meta = json.loads(_meta_path(path if path.is_dir() else path.parent).read_text())
+    try:
+        meta = json.loads(_meta_path(path if path.is_dir() else path.parent).read_text())
+    except FileNotFoundError:
+        return {}
     return {k: tuple(v) for k, v in meta["env_kwargs"].items() if k == "preview_m"}
 
 
