@@ -5,7 +5,7 @@
 
 Trains (with ``--train``) PPO on l218-like for 2 M steps with seeds 0-19, seed 0 with μ
 randomised in [0.5, 0.9], and seed 0 on a pool of 512 procedural roads (5 M steps, random
-starts); then prints JSON: each agent's time, gap to the optimum and finish on l218-like
+starts, a dense preview); then prints JSON: each agent's time, gap to the optimum and finish on l218-like
 and the seeds' finish rate; on the unseen real roads redebus, sa-calobra and arcalis
 (generalisation); at the true μ 0.4-0.9 against the OCP re-solved at that μ, beside the
 open- and closed-loop replays of the plan for μ = 0.75 (robustness); and with a GPS survey
@@ -28,7 +28,8 @@ from baselines.executor import LocalExecutor  # noqa: E402
 from baselines.studies import generalisation_study, robustness_study  # noqa: E402
 
 SEEDS = 20
-POOL = {"procedural": True, "procedural_pool": 512, "random_start": True}
+DENSE_PREVIEW = (0, 2, 4, 6, 8, 10, 12, 15, 18, 21, 25, 30, 35, 40, 50, 60, 70, 80, 100, 120, 150)
+POOL = {"procedural": True, "procedural_pool": 512, "random_start": True, "preview_m": DENSE_PREVIEW}
 AGENTS = {
     **{f"ppo_s{k}": {"seed": k} for k in range(SEEDS)},
     "ppo_mu_s0": {"seed": 0, "env_kwargs": {"mu_range": (0.5, 0.9)}},
