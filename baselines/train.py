@@ -94,11 +94,12 @@ def train(
     model.set_logger(configure(str(folder), formats))
     callbacks = [CheckpointCallback(max(eval_freq_steps // n, 1), str(folder / "checkpoints"), "model")]
     if eval_road is not None:
-        held_out = (  # the task from its start: no random starts in evaluation
-            {**env_kwargs, "road": "l218-like", "procedural": True, "random_start": False}
-            if eval_road == "procedural"
-            else {**env_kwargs, "road": eval_road, "procedural": False, "random_start": False}
-        )
+        held_out = {  # the task from its start: no random starts in evaluation
+            **env_kwargs,
+            "random_start": False,
+            **({"road": "l218-like", "procedural": True} if eval_road == "procedural" else
+               {"road": eval_road, "procedural": False}),
+        }  # fmt: skip
         eval_vec = make_vec_env(1, seed=10_000 + seed, **held_out)
         if spec["normalize_reward"]:
             eval_vec = VecNormalize(eval_vec, norm_obs=False, norm_reward=False, training=False)
@@ -175,17 +176,15 @@ class Agent:
 def load_agent(path: str | Path) -> Agent:
     """A model saved by :func:`train`: its folder, or the ``.zip`` inside it."""
     path = Path(path)
-    folder = path if path.is_dir() else path.parent
     if path.is_dir():
         zip_path = next(
-            (folder / z for z in ("model.zip", "best_model.zip") if (folder / z).is_file()),
-            folder / "model.zip",
+            (path / z for z in ("model.zip", "best_model.zip") if (path / z).is_file()), path / "model.zip"
         )
     else:
         zip_path = path
     if not zip_path.is_file():
         raise FileNotFoundError(f"{zip_path}: no such model file")
-    meta_path = _meta_path(folder)
+    meta_path = _meta_path(path)
     meta = json.loads(meta_path.read_text())
     if meta.get("hyperparams_version") != VERSION:
         raise ValueError(
@@ -198,7 +197,10 @@ def load_agent(path: str | Path) -> Agent:
     return Agent(model, meta, zip_path)
 
 
-def _meta_path(folder: Path) -> Path:
+def _meta_path(path: Path) -> Path:
+    """The meta.json of a run given by its folder or a model file in it (or in its
+    ``best``/``checkpoints``)."""
+    folder = path if path.is_dir() else path.parent
     meta_path = folder / META
     if not meta_path.is_file() and folder.name in ("best", "checkpoints"):
         meta_path = folder.parent / META
@@ -213,7 +215,7 @@ def observation_kwargs(path: str | Path) -> dict[str, Any]:
     Empty where there is no run there (loading it then says what is missing)."""
     path = Path(path)
     try:
-        meta = json.loads(_meta_path(path if path.is_dir() else path.parent).read_text())
+        meta = json.loads(_meta_path(path).read_text())
     except FileNotFoundError:
         return {}
     return {k: tuple(v) for k, v in meta["env_kwargs"].items() if k == "preview_m"}

@@ -146,7 +146,7 @@ class DescentEnv(gym.Env):
         n_obs = 8 + 5 * len(self.preview)
         self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (n_obs,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.max_steps = cfg.max_steps or int(4 * self.road.length_m / cfg.ds_m) + 10
+        self.max_steps = _step_cap(cfg, self.road.length_m)
         self._state = np.zeros(4)  # n, χ, v, t
         self._s = 0.0
         self._steps = 0
@@ -182,7 +182,7 @@ class DescentEnv(gym.Env):
                 else procedural_road(seed, cfg.procedural_length_m)
             )
             self.map_road = self.road  # (no survey noise on procedural roads)
-            self.max_steps = cfg.max_steps or int(4 * self.road.length_m / cfg.ds_m) + 10
+            self.max_steps = _step_cap(cfg, self.road.length_m)
         s0 = float(self.np_random.uniform(0, 0.8 * self.road.length_m)) if cfg.random_start else 0.0
         self._s = s0
         self._state = np.array([cfg.n0_m, 0.0, cfg.v0_mps, 0.0])
@@ -305,8 +305,7 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         if cfg.procedural:  # the pool's road this rider draws, as DescentEnv.reset draws it
             k = int(rng.integers(cfg.procedural_pool))
             self._start[i], self._end[i] = self._starts[k], self._ends[k]
-            length = self._end[i] - self._start[i]
-            self._max_steps[i] = cfg.max_steps or int(4 * length / cfg.ds_m) + 10
+            self._max_steps[i] = _step_cap(cfg, self._end[i] - self._start[i])
         length = self._end[i] - self._start[i]
         self._s[i] = self._start[i] + (float(rng.uniform(0, 0.8 * length)) if cfg.random_start else 0.0)
         self._y[i] = (cfg.n0_m, 0.0, cfg.v0_mps, 0.0)
@@ -355,6 +354,11 @@ class DescentVectorEnv(gym.vector.VectorEnv):
                        *pool, map_road=self.map_road)  # fmt: skip
 
 
+def _step_cap(cfg: EnvConfig, length_m: float) -> int:
+    """The truncation cap of an episode on a road of ``length_m``: ``max_steps``, or 4 × its steps."""
+    return cfg.max_steps or int(4 * length_m / cfg.ds_m) + 10
+
+
 @functools.lru_cache(maxsize=1024)
 def _pooled_road(seed: int, length_m: float) -> Road:
     return procedural_road(seed, length_m)
@@ -373,11 +377,13 @@ def road_loads(road: Road, s, n, chi, v) -> Loads:
 def _road_args(road: Road) -> tuple[np.ndarray, np.ndarray]:
     """The road as the kernels read it: its per-cell table of ``kernels.ROAD_COLUMNS`` and
     its grid (``kernels.ROAD_FIELDS``)."""
-    cache = road.__dict__.setdefault("_kernel_args", {})
-    if not cache:
-        geom = [road.s_m[0], road.spacing_m, road.s_m.size - 1, float(road.closed), road.length_m]
-        cache["args"] = (np.ascontiguousarray(road._stacked(_HERE)), np.array(geom, dtype=float))
-    return cache["args"]
+    if "_kernel_args" not in road.__dict__:  # built once per road
+        geom = [road.s_m[0], road.spacing_m, road.s_m.size - 1, float(road.closed)]
+        road.__dict__["_kernel_args"] = (
+            np.ascontiguousarray(road._stacked(_HERE)),
+            np.array(geom, dtype=float),
+        )
+    return road.__dict__["_kernel_args"]
 
 
 def _config_args(cfg: EnvConfig) -> np.ndarray:

@@ -25,7 +25,7 @@ from descent_env.params import GRAVITY_MPS2
 
 TINY = 1e-18
 ENVELOPE_FIELDS = ("c_x", "c_y", "mass_kg", "drag_n_per_mps2", "max_power_w", "dbeta_rad")
-ROAD_FIELDS = ("s0_m", "spacing_m", "last_index", "closed", "length_m")
+ROAD_FIELDS = ("s0_m", "spacing_m", "last_index", "closed")
 CONFIG_FIELDS = (
     "ds_m",
     "substeps",

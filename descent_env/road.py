@@ -308,8 +308,8 @@ def concatenate(roads: list[Road], name: str, spacing_m: float = 1.0) -> tuple[R
     """Roads end to end on one uniform grid, each resampled at ``spacing_m`` (and cut to a
     whole number of steps): the joined road and each road's start and end s. The cell
     between two roads joins unrelated ends, so nothing may cross it: riders on road k start
-    at its start and finish at its end (what :class:`baselines.vec_env` does with a pool of
-    procedural roads, to batch riders on different roads)."""
+    at its start and finish at its end (what :class:`descent_env.env.DescentVectorEnv` does
+    with a pool of procedural roads, to batch riders on different roads)."""
     parts: dict[str, list[np.ndarray]] = {k: [] for k in _ARRAY_FIELDS}
     starts, ends, s0 = [], [], 0.0
     for road in roads:

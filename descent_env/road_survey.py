@@ -6,10 +6,10 @@ every ``spacing_m``, each fix off horizontally by a Gaussian error correlated al
 road (GPS errors drift over tens of metres rather than jump), fitted by the same ribbon fit
 and smoothing as an imported GPX ride. Heights, widths and bank are the true ones (maps take
 heights from a terrain model and give a road's edges by its width), so the survey's error is
-in its line: heading and curvature. It is returned on the true road's arc-length grid: each true grid
-point takes the survey's values at its projection onto the surveyed centerline, so s means
-the same place on both (a braking point planned at s = 300 m is where the rider is at
-s = 300 m).
+in its line: heading and curvature. It is returned on the true road's arc-length grid: each
+true grid point takes the survey's values at its projection onto the surveyed centerline,
+so s means the same place on both (a braking point planned at s = 300 m is where the rider
+is at s = 300 m).
 """
 
 from __future__ import annotations
