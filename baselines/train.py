@@ -210,15 +210,20 @@ def _meta_path(path: Path) -> Path:
 
 
 def observation_kwargs(path: str | Path) -> dict[str, Any]:
-    """The env options that shape a trained model's observations (its preview), from its
-    run's meta.json: an env built with them observes the road as the model was trained to.
-    Empty where there is no run there (loading it then says what is missing)."""
+    """The env options that shape a trained model's observations (its preview points and
+    whether it sees the speed preview), from its run's meta.json: an env built with them
+    observes the road as the model was trained to. Empty where there is no run there
+    (loading it then says what is missing)."""
     path = Path(path)
     try:
         meta = json.loads(_meta_path(path).read_text())
     except FileNotFoundError:
         return {}
-    return {k: tuple(v) for k, v in meta["env_kwargs"].items() if k == "preview_m"}
+    return {
+        k: tuple(v) if isinstance(v, list) else v
+        for k, v in meta["env_kwargs"].items()
+        if k in ("preview_m", "speed_preview")
+    }
 
 
 def plot_learning_curves(runs: list[str | Path], path: str | Path, optimum_s: float | None = None) -> Path:

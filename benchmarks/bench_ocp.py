@@ -21,10 +21,10 @@ from pathlib import Path
 
 from descent_env.envelope import Envelope
 from descent_env.params import RiderBike
+from descent_env.qss import qss_profile
 from descent_env.road_io import road_from_file
 from descent_env.roads import load_road
 from ocp.min_time import OcpOptions, solve_min_time
-from ocp.qss import qss_profile
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
 

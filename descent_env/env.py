@@ -13,6 +13,7 @@ from descent_env import kernels
 from descent_env.envelope import Envelope
 from descent_env.loads import Loads
 from descent_env.params import RiderBike, preset
+from descent_env.qss import qss_profile
 from descent_env.road import Road
 from descent_env.road_survey import surveyed_road
 from descent_env.road_synthetic import procedural_road
@@ -52,11 +53,15 @@ class EnvConfig:
     preview_noise: float = 0.0  # std of Gaussian noise on the (scaled) preview, noisy road data
     procedural: bool = False  # a new random road (road_synthetic.procedural_road) every episode
     procedural_length_m: float = 1500.0
+    procedural_radius_m: tuple[float, float] = (8.0, 150.0)  # the bends' radii (log-uniform)
+    procedural_width_m: tuple[float, float] = (4.0, 7.0)
     procedural_pool: int = 0  # > 0: draw among this many seeded roads, each built once (fast resets)
     # noisy road data: the preview (and the OCP controllers' plans) come from a GPS survey of
     # the road with this horizontal error (m, std; road_survey.surveyed_road), the ride from the road
     survey_noise_m: float = 0.0
     survey_seed: int = 0
+    # a sixth preview channel: the centerline's quasi-steady speed limit (descent_env.qss)
+    speed_preview: bool = False
 
 
 class DescentEnv(gym.Env):
@@ -76,15 +81,20 @@ class DescentEnv(gym.Env):
     are kept). NaN actions raise ``ValueError``.
 
     ## Observation Space
-    ``Box(-10, 10, (8 + 5 P,), float32)``, P preview points:
+    ``Box(-10, 10, (8 + 5 P,), float32)``, P preview points (``8 + 6 P`` with
+    ``speed_preview``):
     0 lateral position 2n/(w_l + w_r) − (w_l − w_r)/(w_l + w_r) (−1 right edge, +1 left);
     1 heading error χ/(π/2); 2 speed v/20 m/s; 3-6 the envelope's reach about its interior
     point in m/s² / g: braking, accelerating, left, right; 7 progress s/L; then at each
     preview distance d (default 0, 10, ..., 150 m): Ω_z·20 m, pitch·5, bank·5, w_l/5 m,
-    w_r/5 m. Clipped to ±10. Noisy road data: with ``survey_noise_m`` > 0 the preview is read
-    from a GPS survey of the road (:func:`descent_env.road_survey.surveyed_road`, seeded by
-    ``survey_seed``; ``env.map_road``) while the rider rides, and entries 0-7 describe, the
-    true road; ``preview_noise`` adds white noise on the scaled preview instead.
+    w_r/5 m; with ``speed_preview`` then, at each d, the fastest quasi-steady speed along the
+    map's centerline / 20 m/s (:func:`descent_env.qss.qss_profile`, the configured rider and
+    ``gg_margin_mps2``: where the envelope lets one ride the centerline, braking in time for
+    what lies ahead; held at the finish). Clipped to ±10. Noisy road data: with
+    ``survey_noise_m`` > 0 the preview is read from a GPS survey of the road
+    (:func:`descent_env.road_survey.surveyed_road`, seeded by ``survey_seed``;
+    ``env.map_road``) while the rider rides, and entries 0-7 describe, the true road;
+    ``preview_noise`` adds white noise on the scaled road preview instead.
 
     ## Rewards
     −Δt (s) per step, so an episode's return is minus its time. Ending early never pays:
@@ -94,7 +104,8 @@ class DescentEnv(gym.Env):
     ``procedural=True`` draws a new random descent (``procedural_road``) every episode from
     the env's seeded generator (the id ``descent_env/Descent-procedural-v0``);
     ``procedural_pool=K`` draws among K fixed seeds instead, each road built once per
-    process (building one takes longer than a short episode: this is for training).
+    process (building one takes longer than a short episode: this is for training);
+    ``procedural_radius_m`` and ``procedural_width_m`` set the bends' radii and the widths.
 
     ## Starting State
     s = 0 (or uniform along the road with ``random_start``), n = n0, χ = 0, v = v0. With
@@ -133,9 +144,7 @@ class DescentEnv(gym.Env):
         if "preview_m" in kwargs:
             kwargs["preview_m"] = tuple(float(d) for d in kwargs["preview_m"])
         self.config = cfg = replace(EnvConfig(), **kwargs)
-        self.road: Road = (
-            procedural_road(0, cfg.procedural_length_m) if cfg.procedural else load_road(cfg.road)
-        )
+        self.road: Road = _procedural(0, cfg, pooled=False) if cfg.procedural else load_road(cfg.road)
         if cfg.survey_noise_m and cfg.procedural:
             raise ValueError("DescentEnv: survey_noise_m needs a fixed road, not procedural roads")
         self.map_road: Road = surveyed_road(self.road, cfg.survey_noise_m, seed=cfg.survey_seed)
@@ -143,7 +152,7 @@ class DescentEnv(gym.Env):
         self.envelope = self._base_envelope
         self._check(cfg)
         self.preview = np.asarray(cfg.preview_m, dtype=float)
-        n_obs = 8 + 5 * len(self.preview)
+        n_obs = 8 + (6 if cfg.speed_preview else 5) * len(self.preview)
         self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (n_obs,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.max_steps = _step_cap(cfg, self.road.length_m)
@@ -176,11 +185,7 @@ class DescentEnv(gym.Env):
         cfg = self.config
         if cfg.procedural:
             seed = int(self.np_random.integers(cfg.procedural_pool or 2**31))
-            self.road = (
-                _pooled_road(seed, cfg.procedural_length_m)
-                if cfg.procedural_pool
-                else procedural_road(seed, cfg.procedural_length_m)
-            )
+            self.road = _procedural(seed, cfg, pooled=cfg.procedural_pool > 0)
             self.map_road = self.road  # (no survey noise on procedural roads)
             self.max_steps = _step_cap(cfg, self.road.length_m)
         s0 = float(self.np_random.uniform(0, 0.8 * self.road.length_m)) if cfg.random_start else 0.0
@@ -247,8 +252,12 @@ class DescentEnv(gym.Env):
 
     # ------------------------------------------------------------------ helpers
     def _observation(self) -> np.ndarray:
-        return observe(self.road, self.envelope, self.config, self.preview, np.array([self._s]),
-                       self._state[None, :], None, self.np_random, map_road=self.map_road)[0]  # fmt: skip
+        cfg = self.config
+        speed = None
+        if cfg.speed_preview:
+            speed = speed_args(self.map_road, self._base_envelope, cfg.gg_margin_mps2)
+        return observe(self.road, self.envelope, cfg, self.preview, np.array([self._s]), self._state[None, :],
+                       None, self.np_random, map_road=self.map_road, speed=speed)[0]  # fmt: skip
 
 
 class DescentVectorEnv(gym.vector.VectorEnv):
@@ -281,12 +290,25 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         if cfg.procedural:
             from descent_env.road import concatenate
 
-            roads = [_pooled_road(k, cfg.procedural_length_m) for k in range(cfg.procedural_pool)]
+            roads = [_procedural(k, cfg, pooled=True) for k in range(cfg.procedural_pool)]
             self.road, self._starts, self._ends = concatenate(roads, f"{len(roads)} procedural roads")
             self.map_road = self.road
+            self._speed = None
+            if cfg.speed_preview:  # each road's own profile, on its stretch of the joined grid
+                joined, envelope = self.road.s_m, self.single._base_envelope
+                self._speed = _per_cell(np.concatenate([
+                    np.interp(r.s_m[0] + s - a, r.s_m, qss_speed(r, envelope, cfg.gg_margin_mps2))
+                    for r, a, b in zip(roads, self._starts, self._ends, strict=True)
+                    for s in [joined[(joined >= a - 1e-9) & (joined <= b + 1e-9)]]
+                ]))  # fmt: skip
         else:
             self.road, self.map_road = self.single.road, self.single.map_road
             self._starts, self._ends = np.zeros(1), np.array([self.road.length_m])
+            self._speed = (
+                speed_args(self.map_road, self.single._base_envelope, cfg.gg_margin_mps2)
+                if cfg.speed_preview
+                else None
+            )
         self.single_observation_space = self.single.observation_space
         self.single_action_space = self.single.action_space
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
@@ -351,7 +373,7 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         rng = self._rngs[0] if self.config.preview_noise > 0 else None
         pool = (self._start, self._end) if self.config.procedural else (None, None)
         return observe(self.road, self.envelope, self.config, self.single.preview, self._s, self._y, mu, rng,
-                       *pool, map_road=self.map_road)  # fmt: skip
+                       *pool, map_road=self.map_road, speed=self._speed)  # fmt: skip
 
 
 def _step_cap(cfg: EnvConfig, length_m: float) -> int:
@@ -359,9 +381,14 @@ def _step_cap(cfg: EnvConfig, length_m: float) -> int:
     return cfg.max_steps or int(4 * length_m / cfg.ds_m) + 10
 
 
-@functools.lru_cache(maxsize=1024)
-def _pooled_road(seed: int, length_m: float) -> Road:
-    return procedural_road(seed, length_m)
+def _procedural(seed: int, cfg: EnvConfig, pooled: bool) -> Road:
+    """The procedural road ``seed`` of ``cfg``'s distribution (a pool's roads built once)."""
+    build = _pooled_road if pooled else procedural_road
+    return build(seed, cfg.procedural_length_m, radius_m=tuple(cfg.procedural_radius_m),
+                 width_m=tuple(cfg.procedural_width_m))  # fmt: skip
+
+
+_pooled_road = functools.lru_cache(maxsize=1024)(procedural_road)
 
 
 # ---------------------------------------------------------------------- the array core
@@ -384,6 +411,30 @@ def _road_args(road: Road) -> tuple[np.ndarray, np.ndarray]:
             np.array(geom, dtype=float),
         )
     return road.__dict__["_kernel_args"]
+
+
+def qss_speed(road: Road, envelope: Envelope, margin_mps2: float = 0.0) -> np.ndarray:
+    """The fastest quasi-steady speed (m/s) along ``road``'s centerline at its grid nodes
+    (:func:`descent_env.qss.qss_profile`: lateral limit, then forward and backward passes),
+    free at both ends; cached per road, rider and margin (the speed preview's source)."""
+    cache = road.__dict__.setdefault("_qss_speed", {})
+    key = (envelope.rider, margin_mps2)
+    if key not in cache:
+        cache[key] = qss_profile(road, envelope, margin_mps2=margin_mps2).v_mps
+    return cache[key]
+
+
+def speed_args(road: Road, envelope: Envelope, margin_mps2: float) -> np.ndarray:
+    """:func:`qss_speed` as the observation kernel reads it (per cell: value, slope)."""
+    cache = road.__dict__.setdefault("_speed_args", {})
+    key = (envelope.rider, margin_mps2)
+    if key not in cache:
+        cache[key] = _per_cell(qss_speed(road, envelope, margin_mps2))
+    return cache[key]
+
+
+def _per_cell(values: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(np.column_stack([values[:-1], np.diff(values)]))
 
 
 def _config_args(cfg: EnvConfig) -> np.ndarray:
@@ -423,11 +474,13 @@ def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np
 
 def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray, s: np.ndarray, y: np.ndarray,
             mu: np.ndarray | None, rng: np.random.Generator | None, start_m: np.ndarray | None = None,
-            end_m: np.ndarray | None = None, map_road: Road | None = None) -> np.ndarray:  # fmt: skip
+            end_m: np.ndarray | None = None, map_road: Road | None = None,
+            speed: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """Observations (N, 8 + 5 P) of N riders (see the env card); ``start_m``/``end_m``:
     each rider's start and finish (default the road's ends) for the progress entry, and
     the preview held at the finish; ``map_road``: the road the preview is read from (a
-    survey of ``road`` on its grid; default ``road`` itself)."""
+    survey of ``road`` on its grid; default ``road`` itself); ``speed``: the speed
+    preview's per-cell table on that grid (:func:`speed_args`; None: no speed channel)."""
     n = len(s)
     table, geom = _road_args(road)
     ptable = table if map_road is None or map_road is road else _road_args(map_road)[0]
@@ -441,8 +494,10 @@ def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray,
     end = np.full(n, road.length_m) if end_m is None else np.ascontiguousarray(end_m, dtype=float)
     s, y = np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(y, dtype=float)
     mu, clamp = _mu_of(envelope, mu, n), end_m is not None
-    return kernels.observe_many(s, y, mu, start, end, clamp, preview, table, ptable, geom, coef, grid, par,
+    return kernels.observe_many(s, y, mu, start, end, clamp, preview, table, ptable,
+                                _NO_SPEED if speed is None else speed, geom, coef, grid, par,
                                 cfg.gg_margin_mps2, noise, OBS_BOUND)  # fmt: skip
 
 
 _NO_NOISE = np.zeros((0, 0))
+_NO_SPEED = np.zeros((0, 2))

@@ -252,14 +252,17 @@ def advance_many(s, y, actions, mu, end, table, geom, coef, mu_grid, par, cfg):
 
 
 @njit(cache=True, error_model="numpy")
-def observe_many(s, y, mu, start, end, clamp, preview, table, ptable, geom, coef, mu_grid, par, margin, noise,
-                 bound):  # fmt: skip
-    """Observations (N, 8 + 5 P) of N riders, float32 (see the env card); the preview read
-    from ``ptable`` (the road as the rider's map has it, on the same grid), noise (N, 5 P)
-    added to it when noise has rows; NaN → 0, then clipped to ±bound."""
+def observe_many(s, y, mu, start, end, clamp, preview, table, ptable, speed, geom, coef, mu_grid, par, margin,
+                 noise, bound):  # fmt: skip
+    """Observations (N, 8 + C P) of N riders, float32 (see the env card); the preview read
+    from ``ptable`` (the road as the rider's map has it, on the same grid) and, when
+    ``speed`` (per cell: value, slope) has rows, a sixth channel of its speed / 20 m/s
+    (C = 6, else 5); noise (N, 5 P) added to the road channels when noise has rows;
+    NaN → 0, then clipped to ±bound."""
     n_riders, n_prev = s.size, preview.size
-    out = np.empty((n_riders, 8 + 5 * n_prev), dtype=np.float32)
-    obs = np.empty(8 + 5 * n_prev)
+    n_obs = 8 + (6 if speed.shape[0] > 0 else 5) * n_prev
+    out = np.empty((n_riders, n_obs), dtype=np.float32)
+    obs = np.empty(n_obs)
     for r in range(n_riders):
         n, chi, v = y[r, 0], y[r, 1], y[r, 2]
         i, w = _cell(s[r], geom)
@@ -278,8 +281,10 @@ def observe_many(s, y, mu, start, end, clamp, preview, table, ptable, geom, coef
             i, w = _cell(at, geom)
             for q in range(5):
                 obs[8 + q * n_prev + p] = _at(ptable, i, w, PREVIEW_COLUMNS[q]) * PREVIEW_SCALE[q]
+            if speed.shape[0] > 0:
+                obs[8 + 5 * n_prev + p] = _at(speed, i, w, 0) / 20.0
         if noise.shape[0] > 0:
-            obs[8:] += noise[r]
+            obs[8 : 8 + 5 * n_prev] += noise[r]
         for k in range(obs.size):
             x = obs[k]
             out[r, k] = 0.0 if math.isnan(x) else min(max(x, -bound), bound)

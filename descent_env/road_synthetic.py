@@ -205,30 +205,43 @@ def l218_like(spacing_m: float = 1.0) -> Road:
     )
 
 
-def procedural_road(seed: int, length_m: float = 1500.0, spacing_m: float = 1.0) -> Road:
+def procedural_road(seed: int, length_m: float = 1500.0, spacing_m: float = 1.0,
+                    radius_m: tuple[float, float] = (8.0, 150.0),
+                    width_m: tuple[float, float] = (4.0, 7.0)) -> Road:  # fmt: skip
     """A random descent of about ``length_m``, reproducible by ``seed``: straights of
-    15-300 m between clothoid bends of 8-150 m radius turning 20-180°, a grade of 2-12 %
-    varying along the road, bends banked up to 3° inwards, 4-7 m wide. The ranges cover the
-    bundled real roads (redebus: 5 m wide, 11 m hairpins; sa-calobra: 7 % with hairpins
-    in series), so agents trained on these roads have seen their features."""
+    15-300 m between clothoid bends of ``radius_m`` (log-uniform, default 8-150 m) turning
+    20-180°, a grade of 2-12 % varying along the road, bends banked up to 3° inwards,
+    ``width_m`` wide (default 4-7 m); no bend tighter than 0.7 × the width (the inner edge
+    stays outside the bend's centre). The defaults cover redebus (5 m wide, 11 m hairpins)
+    and sa-calobra's grade with hairpins in series; (4, 150) and (3, 7) reach the 4-5 m
+    OpenStreetMap hairpins and 3 m lanes of sa-calobra and arcalis."""
+    (r_lo, r_hi), (w_lo, w_hi) = radius_m, width_m
+    if not (0 < r_lo <= r_hi and 0 < w_lo <= w_hi):
+        raise ValueError(f"procedural_road: radius_m {radius_m} and width_m {width_m} need 0 < low <= high")
     rng = np.random.default_rng(seed)
-    segs: list[Segment] = []
+    parts: list[tuple[float, ...]] = []  # (length,) straights, (radius, angle, transition) bends
     total = 0.0
-    k = 0
     while total < length_m:
-        if k % 2 == 0:
-            seg = [straight(float(rng.uniform(15.0, 300.0)), f"straight {k // 2 + 1}")]
+        if len(parts) % 2 == 0:
+            parts.append((float(rng.uniform(15.0, 300.0)),))
+            total += parts[-1][0]
         else:
-            radius = float(np.exp(rng.uniform(np.log(8.0), np.log(150.0)))) * rng.choice([-1.0, 1.0])
+            radius = float(np.exp(rng.uniform(np.log(r_lo), np.log(r_hi)))) * rng.choice([-1.0, 1.0])
             angle = float(rng.uniform(20.0, 180.0))
             transition = float(min(rng.uniform(10.0, 30.0), 0.5 * np.deg2rad(angle) * abs(radius)))
-            seg = bend(radius, angle, transition, f"bend {k // 2 + 1}")
-        segs.extend(seg)
-        total += sum(g.length_m for g in seg)
-        k += 1
+            parts.append((radius, angle, transition))
+            total += np.deg2rad(angle) * abs(radius) + transition
     knots = np.linspace(0.0, total, 6)
     grade = [(float(s), float(rng.uniform(0.02, 0.12))) for s in knots]
-    width = float(rng.uniform(4.0, 7.0))
+    width = float(rng.uniform(w_lo, w_hi))
+    segs: list[Segment] = []
+    for k, part in enumerate(parts):
+        if len(part) == 1:
+            segs.append(straight(part[0], f"straight {k // 2 + 1}"))
+            continue
+        radius, angle, transition = part
+        radius = float(np.copysign(max(abs(radius), 0.7 * width), radius))  # (transition still fits)
+        segs.extend(bend(radius, angle, transition, f"bend {k // 2 + 1}"))
     return build_road(
         segs, name=f"procedural-{seed}", grade_profile=grade, width_left_m=width / 2, width_right_m=width / 2,
         spacing_m=spacing_m, notes=(f"procedural descent, seed {seed}",),

@@ -26,8 +26,8 @@ import numpy as np
 from descent_env import dynamics as dyn
 from descent_env.envelope import Envelope
 from descent_env.params import GRAVITY_MPS2, RiderBike
+from descent_env.qss import QssProfile, qss_profile
 from descent_env.road import Road
-from ocp.qss import QssProfile, qss_profile
 from ocp.solution import Solution
 
 V_SCALE = 10.0

@@ -93,10 +93,12 @@ def test_an_agent_with_its_own_preview_rides_through_the_studies(tmp_path) -> No
 
     preview = (0.0, 5.0, 20.0, 60.0)
     tiny = {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
-    path = train("redebus", "ppo", 256, 0, tmp_path, env_kwargs={"preview_m": preview}, eval_road=None,
+    layout = {"preview_m": preview, "speed_preview": True}
+    path = train("redebus", "ppo", 256, 0, tmp_path, env_kwargs=layout, eval_road=None,
                  n_envs=2, progress_bar=False, overrides=tiny)  # fmt: skip
     env = env_for(f"sb3:{path}", road="redebus")
-    assert env.config.preview_m == preview and env.observation_space.shape == (8 + 5 * len(preview),)
+    assert env.config.preview_m == preview and env.config.speed_preview
+    assert env.observation_space.shape == (8 + 6 * len(preview),)
     # the same task, as the agent observes it: the study's rollout equals a direct one
     row = rollout_task({"env_kwargs": {"road": "redebus"}, "controller": f"sb3:{path}"})
     agent, obs = load_agent(path), env.reset(seed=0)[0]

@@ -169,6 +169,30 @@ def test_domain_randomisation_and_preview_noise(envelopes) -> None:
         make(mu_range=(0.1, 0.9))
 
 
+def test_speed_preview_is_the_maps_centerline_qss_profile(envelopes) -> None:
+    from descent_env.qss import qss_profile
+
+    preview = (0.0, 10.0, 40.0, 150.0)
+    for kwargs in ({"road": "redebus"}, {"road": "l218-like", "survey_noise_m": 2.0}):
+        env = make(speed_preview=True, preview_m=preview, random_start=True, **kwargs).unwrapped
+        obs, info = env.reset(seed=4)
+        assert obs.shape == (8 + 6 * len(preview),)
+        assert np.array_equal(obs[: 8 + 5 * len(preview)], make(preview_m=preview, random_start=True,
+                                                                **kwargs).reset(seed=4)[0])  # fmt: skip
+        # read from the map (the survey where there is one), at the rider's configured envelope
+        profile = qss_profile(env.map_road, env.envelope)
+        at = np.minimum(info["s_m"] + np.array(preview), env.road.length_m)
+        expected = np.interp(at, profile.s_m, profile.v_mps) / 20
+        np.testing.assert_allclose(obs[-len(preview) :], expected, atol=1e-5)
+    # redebus's hairpin (radius ~11 m from s ≈ 40 m): the speed ahead drops below the lateral
+    # limit on the hairpin, sqrt(μ g r) at most (the envelope's lateral reach is below μ g)
+    env = make(road="redebus", speed_preview=True, preview_m=(50.0,)).unwrapped
+    v50 = env.reset(seed=0)[0][-1] * 20
+    r50 = 1 / abs(env.road.interp(50.0, "omega_z"))
+    v_friction = np.sqrt(env.envelope.rider.mu * 9.81 * r50)
+    assert 0.6 * v_friction < v50 <= v_friction
+
+
 def test_native_vector_env_equals_sync_vector_env(envelopes) -> None:
     kwargs = {"random_start": True, "mu_range": (0.6, 0.9)}
     sync = gym.make_vec("descent_env/Descent-v0", num_envs=4, vectorization_mode="sync", **kwargs)
@@ -224,6 +248,16 @@ def test_procedural_roads_are_seeded_and_plausible(envelopes) -> None:
         assert 0.02 <= road.mean_grade <= 0.12
         assert road.min_radius_m >= 8.0 * 0.99
         assert 4.0 <= road.width_m.min() <= road.width_m.max() <= 7.0
+    # the wider distribution (the real roads' tightest hairpins, one-lane roads)
+    env = gym.make("descent_env/Descent-procedural-v0", procedural_radius_m=(4.0, 150.0),
+                   procedural_width_m=(3.0, 7.0)).unwrapped  # fmt: skip
+    radii, widths = [], []
+    for seed in range(12):
+        env.reset(seed=seed)
+        radii.append(env.road.min_radius_m)
+        widths.append(env.road.width_m.min())
+        assert radii[-1] >= max(4.0, 0.7 * widths[-1]) * 0.99 and 3.0 <= widths[-1] <= 7.0
+    assert min(radii) < 8.0 and min(widths) < 4.0
     from descent_env.env import DescentEnv, DescentVectorEnv
 
     with pytest.raises(ValueError, match="procedural_pool"):

@@ -9,8 +9,8 @@ from scipy.optimize import brentq
 
 from descent_env.loads import Loads
 from descent_env.params import GRAVITY_MPS2, RiderBike
+from descent_env.qss import qss_profile
 from descent_env.road_synthetic import arc, build_road, l218_like, straight
-from ocp.qss import qss_profile
 
 
 def test_coasting_down_a_constant_grade(envelopes) -> None:
