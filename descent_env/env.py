@@ -33,7 +33,7 @@ class EnvConfig:
     substeps: int = 1  # RK4 steps per ds
     v0_mps: float = 10.0
     n0_m: float = 0.0
-    random_start: bool = False  # start at a random s (curriculum), at the QSS-safe v0
+    random_start: bool = False  # start at a random s (curriculum), no faster than the QSS speed there
     preview_m: tuple[float, ...] = tuple(float(d) for d in range(0, 151, 10))
     # action 1 → these accelerations (the envelope clips). They must reach past the envelope:
     # 8 m/s² is beyond the thesis rider's stoppie and wheelie limits; 14 m/s² laterally is
@@ -55,6 +55,7 @@ class EnvConfig:
     procedural_length_m: float = 1500.0
     procedural_radius_m: tuple[float, float] = (8.0, 150.0)  # the bends' radii (log-uniform)
     procedural_width_m: tuple[float, float] = (4.0, 7.0)
+    procedural_grade: tuple[float, float] = (0.02, 0.12)  # downhill positive
     procedural_pool: int = 0  # > 0: draw among this many seeded roads, each built once (fast resets)
     # noisy road data: the preview (and the OCP controllers' plans) come from a GPS survey of
     # the road with this horizontal error (m, std; road_survey.surveyed_road), the ride from the road
@@ -108,7 +109,9 @@ class DescentEnv(gym.Env):
     ``procedural_radius_m`` and ``procedural_width_m`` set the bends' radii and the widths.
 
     ## Starting State
-    s = 0 (or uniform along the road with ``random_start``), n = n0, χ = 0, v = v0. With
+    s = 0, n = n0, χ = 0, v = v0. With ``random_start``, s is uniform over the first 80 %
+    of the road and v = min(v0, the centerline's quasi-steady speed there, scaled by
+    √(μ/μ_rider) for a randomised μ): a start in a hairpin is slow enough to ride it. With
     ``mu_range``, ``mass_range_kg``, ``cda_range_m2``, ``power_range_w`` the rider is drawn
     anew each episode (``info["rider"]``); the envelope's table covers μ 0.2-1.4.
 
@@ -190,7 +193,6 @@ class DescentEnv(gym.Env):
             self.max_steps = _step_cap(cfg, self.road.length_m)
         s0 = float(self.np_random.uniform(0, 0.8 * self.road.length_m)) if cfg.random_start else 0.0
         self._s = s0
-        self._state = np.array([cfg.n0_m, 0.0, cfg.v0_mps, 0.0])
         self._steps = 0
         draws = {
             field: float(self.np_random.uniform(*rng))
@@ -204,6 +206,10 @@ class DescentEnv(gym.Env):
         }
         if draws:
             self.envelope = self._base_envelope.with_rider(replace(cfg.rider, **draws))
+        v0 = cfg.v0_mps
+        if cfg.random_start:
+            v0 = _safe_start(self.road, self._base_envelope, cfg, s0, self.envelope.rider.mu)
+        self._state = np.array([cfg.n0_m, 0.0, v0, 0.0])
         self._trail = [self.road.world(s0, cfg.n0_m)[:2]]
         if self.render_mode == "human":
             self.render()
@@ -290,7 +296,7 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         if cfg.procedural:
             from descent_env.road import concatenate
 
-            roads = [_procedural(k, cfg, pooled=True) for k in range(cfg.procedural_pool)]
+            self._pool_roads = roads = [_procedural(k, cfg, pooled=True) for k in range(cfg.procedural_pool)]
             self.road, self._starts, self._ends = concatenate(roads, f"{len(roads)} procedural roads")
             self.map_road = self.road
             self._speed = None
@@ -330,10 +336,14 @@ class DescentVectorEnv(gym.vector.VectorEnv):
             self._max_steps[i] = _step_cap(cfg, self._end[i] - self._start[i])
         length = self._end[i] - self._start[i]
         self._s[i] = self._start[i] + (float(rng.uniform(0, 0.8 * length)) if cfg.random_start else 0.0)
-        self._y[i] = (cfg.n0_m, 0.0, cfg.v0_mps, 0.0)
         self._steps[i] = 0
         if cfg.mu_range is not None:
             self._mu[i] = float(rng.uniform(*cfg.mu_range))
+        v0 = cfg.v0_mps
+        if cfg.random_start:
+            road = self._pool_roads[k] if cfg.procedural else self.road
+            v0 = _safe_start(road, self.envelope, cfg, self._s[i] - self._start[i], self._mu[i])
+        self._y[i] = (cfg.n0_m, 0.0, v0, 0.0)
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:
@@ -385,7 +395,14 @@ def _procedural(seed: int, cfg: EnvConfig, pooled: bool) -> Road:
     """The procedural road ``seed`` of ``cfg``'s distribution (a pool's roads built once)."""
     build = _pooled_road if pooled else procedural_road
     return build(seed, cfg.procedural_length_m, radius_m=tuple(cfg.procedural_radius_m),
-                 width_m=tuple(cfg.procedural_width_m))  # fmt: skip
+                 width_m=tuple(cfg.procedural_width_m), grade=tuple(cfg.procedural_grade))  # fmt: skip
+
+
+def _safe_start(road: Road, envelope: Envelope, cfg: EnvConfig, s_m: float, mu: float) -> float:
+    """A random start's speed: v0, or less where the centerline's quasi-steady speed at
+    ``s_m`` is lower (scaled by √(μ/μ_rider) for a randomised μ: the friction limits')."""
+    v_qss = float(np.interp(s_m, road.s_m, qss_speed(road, envelope, cfg.gg_margin_mps2)))
+    return float(min(cfg.v0_mps, v_qss * np.sqrt(min(1.0, mu / envelope.rider.mu))))
 
 
 _pooled_road = functools.lru_cache(maxsize=1024)(procedural_road)

@@ -207,17 +207,22 @@ def l218_like(spacing_m: float = 1.0) -> Road:
 
 def procedural_road(seed: int, length_m: float = 1500.0, spacing_m: float = 1.0,
                     radius_m: tuple[float, float] = (8.0, 150.0),
-                    width_m: tuple[float, float] = (4.0, 7.0)) -> Road:  # fmt: skip
+                    width_m: tuple[float, float] = (4.0, 7.0),
+                    grade: tuple[float, float] = (0.02, 0.12)) -> Road:  # fmt: skip
     """A random descent of about ``length_m``, reproducible by ``seed``: straights of
     15-300 m between clothoid bends of ``radius_m`` (log-uniform, default 8-150 m) turning
-    20-180°, a grade of 2-12 % varying along the road, bends banked up to 3° inwards,
-    ``width_m`` wide (default 4-7 m); no bend tighter than 0.7 × the width (the inner edge
-    stays outside the bend's centre). The defaults cover redebus (5 m wide, 11 m hairpins)
-    and sa-calobra's grade with hairpins in series; (4, 150) and (3, 7) reach the 4-5 m
-    OpenStreetMap hairpins and 3 m lanes of sa-calobra and arcalis."""
-    (r_lo, r_hi), (w_lo, w_hi) = radius_m, width_m
-    if not (0 < r_lo <= r_hi and 0 < w_lo <= w_hi):
-        raise ValueError(f"procedural_road: radius_m {radius_m} and width_m {width_m} need 0 < low <= high")
+    20-180°, a grade drawn from ``grade`` (default 2-12 %, positive downhill) at six knots
+    along the road, unbanked, ``width_m`` wide (default 4-7 m); no bend tighter than 0.7 ×
+    the width (the inner edge stays outside the bend's centre). The defaults cover redebus
+    (5 m wide, 11 m hairpins) and sa-calobra's hairpins in series; radii (4, 150), widths
+    (3, 7) and grades (−0.07, 0.14) reach the 4-5 m OpenStreetMap hairpins, 3 m lanes and
+    counter-slopes of sa-calobra and arcalis."""
+    (r_lo, r_hi), (w_lo, w_hi), (g_lo, g_hi) = radius_m, width_m, grade
+    if not (0 < r_lo <= r_hi and 0 < w_lo <= w_hi and g_lo <= g_hi):
+        raise ValueError(
+            f"procedural_road: radius_m {radius_m}, width_m {width_m}, grade {grade} need low <= high, "
+            "radii and widths > 0"
+        )
     rng = np.random.default_rng(seed)
     parts: list[tuple[float, ...]] = []  # (length,) straights, (radius, angle, transition) bends
     total = 0.0
@@ -232,7 +237,7 @@ def procedural_road(seed: int, length_m: float = 1500.0, spacing_m: float = 1.0,
             parts.append((radius, angle, transition))
             total += np.deg2rad(angle) * abs(radius) + transition
     knots = np.linspace(0.0, total, 6)
-    grade = [(float(s), float(rng.uniform(0.02, 0.12))) for s in knots]
+    grades = [(float(s), float(rng.uniform(*grade))) for s in knots]
     width = float(rng.uniform(w_lo, w_hi))
     segs: list[Segment] = []
     for k, part in enumerate(parts):
@@ -243,6 +248,6 @@ def procedural_road(seed: int, length_m: float = 1500.0, spacing_m: float = 1.0,
         radius = float(np.copysign(max(abs(radius), 0.7 * width), radius))  # (transition still fits)
         segs.extend(bend(radius, angle, transition, f"bend {k // 2 + 1}"))
     return build_road(
-        segs, name=f"procedural-{seed}", grade_profile=grade, width_left_m=width / 2, width_right_m=width / 2,
-        spacing_m=spacing_m, notes=(f"procedural descent, seed {seed}",),
+        segs, name=f"procedural-{seed}", grade_profile=grades, width_left_m=width / 2,
+        width_right_m=width / 2, spacing_m=spacing_m, notes=(f"procedural descent, seed {seed}",),
     )  # fmt: skip

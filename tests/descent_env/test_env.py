@@ -250,14 +250,15 @@ def test_procedural_roads_are_seeded_and_plausible(envelopes) -> None:
         assert 4.0 <= road.width_m.min() <= road.width_m.max() <= 7.0
     # the wider distribution (the real roads' tightest hairpins, one-lane roads)
     env = gym.make("descent_env/Descent-procedural-v0", procedural_radius_m=(4.0, 150.0),
-                   procedural_width_m=(3.0, 7.0)).unwrapped  # fmt: skip
-    radii, widths = [], []
+                   procedural_width_m=(3.0, 7.0), procedural_grade=(-0.07, 0.14)).unwrapped  # fmt: skip
+    radii, widths, grades = [], [], []
     for seed in range(12):
         env.reset(seed=seed)
         radii.append(env.road.min_radius_m)
         widths.append(env.road.width_m.min())
+        grades.extend(np.tan(env.road.pitch_rad[[0, -1]]))
         assert radii[-1] >= max(4.0, 0.7 * widths[-1]) * 0.99 and 3.0 <= widths[-1] <= 7.0
-    assert min(radii) < 8.0 and min(widths) < 4.0
+    assert min(radii) < 8.0 and min(widths) < 4.0 and min(grades) < 0 < max(grades) <= 0.14
     from descent_env.env import DescentEnv, DescentVectorEnv
 
     with pytest.raises(ValueError, match="procedural_pool"):
@@ -273,6 +274,32 @@ def test_procedural_roads_are_seeded_and_plausible(envelopes) -> None:
         single = DescentEnv(procedural=True, **pool)
         single.reset(seed=5 + i)
         assert vec._end[i] - vec._start[i] == pytest.approx(single.road.length_m, abs=1.0)
+
+
+def test_random_starts_are_slow_enough_for_the_bend_they_start_in() -> None:
+    from descent_env.env import DescentEnv, DescentVectorEnv, qss_speed
+
+    kw = {"procedural": True, "procedural_pool": 8, "procedural_radius_m": (4.0, 20.0), "random_start": True}
+    env = DescentEnv(**kw)
+    vec = DescentVectorEnv(16, mu_range=(0.5, 0.75), **kw)
+    vec.reset(seed=0)
+    slowed = 0
+    for k in range(16):
+        _, info = env.reset(seed=k)
+        v_qss = float(np.interp(info["s_m"], env.road.s_m, qss_speed(env.road, env.envelope)))
+        v0 = env._state[2]
+        assert v0 == pytest.approx(min(10.0, v_qss), rel=1e-12)
+        slowed += v0 < 10.0
+        # the vector env's riders alike, a lower μ slower by √(μ / μ_rider)
+        road, s = (
+            vec._pool_roads[int(np.flatnonzero(vec._starts == vec._start[k])[0])],
+            vec._s[k] - vec._start[k],
+        )
+        v_qss = float(np.interp(s, road.s_m, qss_speed(road, vec.envelope)))
+        assert vec._y[k, 2] == pytest.approx(
+            min(10.0, v_qss * np.sqrt(vec._mu[k] / vec.envelope.rider.mu)), rel=1e-12
+        )
+    assert slowed > 0  # tight bends: some starts are slowed
 
 
 def test_a_procedural_pool_reuses_its_seeded_roads() -> None:
