@@ -57,6 +57,8 @@ class EnvConfig:
     procedural_width_m: tuple[float, float] = (4.0, 7.0)
     procedural_grade: tuple[float, float] = (0.02, 0.12)  # downhill positive
     procedural_pool: int = 0  # > 0: draw among this many seeded roads, each built once (fast resets)
+    # named roads (bundled or files) in the pool beside the procedural ones, drawn by length
+    road_pool: tuple[str, ...] = ()
     # noisy road data: the preview (and the OCP controllers' plans) come from a GPS survey of
     # the road with this horizontal error (m, std; road_survey.surveyed_road), the ride from the road
     survey_noise_m: float = 0.0
@@ -106,7 +108,10 @@ class DescentEnv(gym.Env):
     the env's seeded generator (the id ``descent_env/Descent-procedural-v0``);
     ``procedural_pool=K`` draws among K fixed seeds instead, each road built once per
     process (building one takes longer than a short episode: this is for training);
-    ``procedural_radius_m`` and ``procedural_width_m`` set the bends' radii and the widths.
+    ``procedural_radius_m``, ``procedural_width_m`` and ``procedural_grade`` set the bends'
+    radii, the widths and the grades. ``road_pool`` adds named roads (bundled or files) to
+    the pool: an episode rides one of them with their share of the pool's length (each
+    procedural road counted at ``procedural_length_m``), else a procedural one.
 
     ## Starting State
     s = 0, n = n0, χ = 0, v = v0. With ``random_start``, s is uniform over the first 80 %
@@ -150,6 +155,11 @@ class DescentEnv(gym.Env):
         self.road: Road = _procedural(0, cfg, pooled=False) if cfg.procedural else load_road(cfg.road)
         if cfg.survey_noise_m and cfg.procedural:
             raise ValueError("DescentEnv: survey_noise_m needs a fixed road, not procedural roads")
+        if cfg.road_pool and not (cfg.procedural and cfg.procedural_pool):
+            raise ValueError(
+                "DescentEnv: road_pool joins a procedural pool (procedural=True, procedural_pool=K)"
+            )
+        self._named_pool = [load_road(name) for name in cfg.road_pool]
         self.map_road: Road = surveyed_road(self.road, cfg.survey_noise_m, seed=cfg.survey_seed)
         self._base_envelope = Envelope.for_rider(cfg.rider)
         self.envelope = self._base_envelope
@@ -187,8 +197,14 @@ class DescentEnv(gym.Env):
         super().reset(seed=seed)
         cfg = self.config
         if cfg.procedural:
-            seed = int(self.np_random.integers(cfg.procedural_pool or 2**31))
-            self.road = _procedural(seed, cfg, pooled=cfg.procedural_pool > 0)
+            if cfg.procedural_pool:
+                k = _draw_pool_road(self.np_random, cfg, self._named_pool)
+                named = k >= cfg.procedural_pool
+                self.road = (
+                    self._named_pool[k - cfg.procedural_pool] if named else _procedural(k, cfg, pooled=True)
+                )
+            else:
+                self.road = _procedural(int(self.np_random.integers(2**31)), cfg, pooled=False)
             self.map_road = self.road  # (no survey noise on procedural roads)
             self.max_steps = _step_cap(cfg, self.road.length_m)
         s0 = float(self.np_random.uniform(0, 0.8 * self.road.length_m)) if cfg.random_start else 0.0
@@ -296,8 +312,9 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         if cfg.procedural:
             from descent_env.road import concatenate
 
-            self._pool_roads = roads = [_procedural(k, cfg, pooled=True) for k in range(cfg.procedural_pool)]
-            self.road, self._starts, self._ends = concatenate(roads, f"{len(roads)} procedural roads")
+            roads = [_procedural(k, cfg, pooled=True) for k in range(cfg.procedural_pool)]
+            self._pool_roads = roads = roads + self.single._named_pool
+            self.road, self._starts, self._ends = concatenate(roads, f"{len(roads)} pooled roads")
             self.map_road = self.road
             self._speed = None
             if cfg.speed_preview:  # each road's own profile, on its stretch of the joined grid
@@ -331,7 +348,7 @@ class DescentVectorEnv(gym.vector.VectorEnv):
     def _reset_one(self, i: int) -> None:
         cfg, rng = self.config, self._rngs[i]
         if cfg.procedural:  # the pool's road this rider draws, as DescentEnv.reset draws it
-            k = int(rng.integers(cfg.procedural_pool))
+            k = _draw_pool_road(rng, cfg, self.single._named_pool)
             self._start[i], self._end[i] = self._starts[k], self._ends[k]
             self._max_steps[i] = _step_cap(cfg, self._end[i] - self._start[i])
         length = self._end[i] - self._start[i]
@@ -389,6 +406,18 @@ class DescentVectorEnv(gym.vector.VectorEnv):
 def _step_cap(cfg: EnvConfig, length_m: float) -> int:
     """The truncation cap of an episode on a road of ``length_m``: ``max_steps``, or 4 × its steps."""
     return cfg.max_steps or int(4 * length_m / cfg.ds_m) + 10
+
+
+def _draw_pool_road(rng: np.random.Generator, cfg: EnvConfig, named: list[Road]) -> int:
+    """The pool road of an episode: a procedural seed k < K (uniform), or K + j for the
+    named road j, drawn with the named roads' share of the pool's length."""
+    if not named:
+        return int(rng.integers(cfg.procedural_pool))
+    lengths = np.array([r.length_m for r in named])
+    share = lengths.sum() / (lengths.sum() + cfg.procedural_pool * cfg.procedural_length_m)
+    if rng.uniform() < share:
+        return cfg.procedural_pool + int(rng.choice(len(named), p=lengths / lengths.sum()))
+    return int(rng.integers(cfg.procedural_pool))
 
 
 def _procedural(seed: int, cfg: EnvConfig, pooled: bool) -> Road:

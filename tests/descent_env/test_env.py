@@ -302,6 +302,25 @@ def test_random_starts_are_slow_enough_for_the_bend_they_start_in() -> None:
     assert slowed > 0  # tight bends: some starts are slowed
 
 
+def test_named_roads_join_the_pool_with_their_share_of_its_length() -> None:
+    from descent_env.env import DescentEnv, DescentVectorEnv
+
+    kw = {"procedural": True, "procedural_pool": 4, "procedural_length_m": 500.0, "road_pool": ("redebus",)}
+    env = DescentEnv(**kw)
+    draws = [(env.reset(seed=k), env.road.name)[1] for k in range(2000)]
+    length = env._named_pool[0].length_m  # redebus: 220 m
+    share = length / (length + 4 * 500.0)
+    assert draws.count("redebus") / 2000 == pytest.approx(share, abs=3 * np.sqrt(share * (1 - share) / 2000))
+    # the vector env's riders draw alike: a rider on redebus rides redebus's length
+    vec = DescentVectorEnv(24, **kw)
+    vec.reset(seed=0)
+    for i in range(24):
+        env.reset(seed=i)
+        assert vec._end[i] - vec._start[i] == pytest.approx(env.road.length_m, abs=1.0)
+    with pytest.raises(ValueError, match="road_pool"):
+        DescentEnv(road_pool=("redebus",))
+
+
 def test_a_procedural_pool_reuses_its_seeded_roads() -> None:
     from descent_env.env import DescentEnv
 
