@@ -46,6 +46,22 @@ def env_kwargs_from_json(kwargs: dict[str, Any]) -> dict[str, Any]:
     return {k: tuple(v) if isinstance(v, list) else v for k, v in out.items()}
 
 
+def schedule(value: Any, name: str = "value") -> Any:
+    """A hyperparameter as SB3 takes it: ``"lin_X"`` (the RL Zoo's notation) is a linear
+    schedule from X at the start to 0 at the end of training; numbers pass unchanged."""
+    if not isinstance(value, str):
+        return value
+    try:
+        if not value.startswith("lin_"):
+            raise ValueError
+        start = float(value[4:])
+    except ValueError:
+        raise ValueError(f"{name} {value!r}: give a number or 'lin_<start>' (linear to 0)") from None
+    from stable_baselines3.common.utils import LinearSchedule
+
+    return LinearSchedule(start, 0.0, 1.0)
+
+
 def train(
     road: str,
     algo: str,
@@ -72,6 +88,7 @@ def train(
 
     spec = algo_defaults(algo)
     kwargs = {**spec["kwargs"], **(overrides or {})}
+    schedules = {k: schedule(kwargs[k], k) for k in ("learning_rate", "clip_range") if k in kwargs}
     n = int(n_envs or spec["n_envs"])
     if timesteps < 1:
         raise ValueError(f"train: timesteps must be >= 1, got {timesteps}")
@@ -83,7 +100,7 @@ def train(
         vec = VecNormalize(vec, norm_obs=False, norm_reward=True, gamma=kwargs["gamma"])
     if algo == "ppo":  # a rollout of n_steps per rider; keep the batch a divisor of it
         kwargs["batch_size"] = min(kwargs["batch_size"], kwargs["n_steps"] * n)
-    model = _algo_class(algo)("MlpPolicy", vec, seed=seed, verbose=0, device="cpu", **kwargs)
+    model = _algo_class(algo)("MlpPolicy", vec, seed=seed, verbose=0, device="cpu", **(kwargs | schedules))
     formats = ["csv"]
     try:
         import tensorboard  # noqa: F401

@@ -92,16 +92,19 @@ def test_an_agent_with_its_own_preview_rides_through_the_studies(tmp_path) -> No
     from baselines.studies import rollout_task
 
     preview = (0.0, 5.0, 20.0, 60.0)
-    tiny = {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
+    tiny = {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "learning_rate": "lin_3e-4"}
     layout = {"preview_m": preview, "speed_preview": True}
     path = train("redebus", "ppo", 256, 0, tmp_path, env_kwargs=layout, eval_road=None,
                  n_envs=2, progress_bar=False, overrides=tiny)  # fmt: skip
     env = env_for(f"sb3:{path}", road="redebus")
     assert env.config.preview_m == preview and env.config.speed_preview
     assert env.observation_space.shape == (8 + 6 * len(preview),)
+    agent = load_agent(path)  # the schedule as given, in the meta and in the model
+    assert agent.meta["sb3_kwargs"]["learning_rate"] == "lin_3e-4"
+    assert agent.model.lr_schedule(0.5) == pytest.approx(1.5e-4)
     # the same task, as the agent observes it: the study's rollout equals a direct one
     row = rollout_task({"env_kwargs": {"road": "redebus"}, "controller": f"sb3:{path}"})
-    agent, obs = load_agent(path), env.reset(seed=0)[0]
+    obs = env.reset(seed=0)[0]
     total = 0.0
     for _ in range(1000):
         obs, reward, term, trunc, _ = env.step(agent.act(obs))
@@ -109,3 +112,14 @@ def test_an_agent_with_its_own_preview_rides_through_the_studies(tmp_path) -> No
         if term or trunc:
             break
     assert row["mean_return"] == pytest.approx(total, rel=1e-12)
+
+
+def test_linear_schedules_in_the_rl_zoo_notation() -> None:
+    from baselines.train import schedule
+
+    lr = schedule("lin_3e-4", "learning_rate")
+    # SB3's progress_remaining runs from 1 (start) to 0 (end)
+    assert lr(1.0) == pytest.approx(3e-4) and lr(0.25) == pytest.approx(7.5e-5) and lr(0.0) == 0.0
+    assert schedule(1e-3) == 1e-3
+    with pytest.raises(ValueError, match="learning_rate 'cos_3e-4'"):
+        schedule("cos_3e-4", "learning_rate")
