@@ -115,7 +115,7 @@ def train(
             **env_kwargs,
             "random_start": False,
             **({"road": "l218-like", "procedural": True} if eval_road == "procedural" else
-               {"road": eval_road, "procedural": False}),
+               {"road": eval_road, "procedural": False, "road_pool": ()}),
         }  # fmt: skip
         eval_vec = make_vec_env(1, seed=10_000 + seed, **held_out)
         if spec["normalize_reward"]:

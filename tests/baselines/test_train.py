@@ -123,3 +123,15 @@ def test_linear_schedules_in_the_rl_zoo_notation() -> None:
     assert schedule(1e-3) == 1e-3
     with pytest.raises(ValueError, match="learning_rate 'cos_3e-4'"):
         schedule("cos_3e-4", "learning_rate")
+
+
+def test_training_on_a_pool_with_named_roads_evaluates_on_a_held_out_road(tmp_path) -> None:
+    tiny = {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
+    pool = {"procedural": True, "procedural_pool": 2, "procedural_length_m": 400.0, "road_pool": ("redebus",)}
+    path = train("l218-like", "ppo", 256, 0, tmp_path, env_kwargs=pool, eval_road="l218-like",
+                 eval_freq_steps=128, eval_episodes=1, n_envs=2, progress_bar=False,
+                 overrides=tiny)  # fmt: skip
+    evaluations = np.load(path / "eval" / "evaluations.npz")
+    # the held-out env is built without the pool (its named roads stay in training) and ran
+    assert evaluations["results"].size >= 1 and np.all(evaluations["results"] < 0)
+    assert load_agent(path).meta["env_kwargs"]["road_pool"] == ["redebus"]
