@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from dataclasses import replace
 
@@ -51,6 +52,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--eval-road", default="procedural", help="held-out road for the EvalCallback ('none': no eval)"
     )
     t.add_argument("--n-envs", type=int)
+    t.add_argument(
+        "--env", action="append", default=[], metavar="FIELD=VALUE",
+        help="any EnvConfig field, VALUE in JSON (e.g. speed_preview=true, procedural_pool=512, "
+        "'road_pool=[\"sa-calobra\"]'); repeatable",
+    )  # fmt: skip
+    t.add_argument(
+        "--sb3", action="append", default=[], metavar="KWARG=VALUE",
+        help="an SB3 keyword argument replacing the default, VALUE in JSON or text "
+        "(e.g. learning_rate=lin_3e-4, ent_coef=0.01); repeatable",
+    )  # fmt: skip
     _rider_args(t)
     t.set_defaults(func=_train)
 
@@ -127,9 +138,29 @@ def _labelled(specs: list[str]) -> dict[str, str]:
     return out
 
 
+def _assignments(items: list[str], flag: str, allowed: set[str] | None) -> dict:
+    """``NAME=VALUE`` pairs, VALUE as JSON (lists become tuples) or else as text."""
+    out = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise ValueError(f"{flag} {item!r}: expected NAME=VALUE")
+        if allowed is not None and name not in allowed:
+            raise ValueError(
+                f"{flag} {name!r}: not an EnvConfig field; choose from {', '.join(sorted(allowed))}"
+            )
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            value = text
+        out[name] = tuple(value) if isinstance(value, list) else value
+    return out
+
+
 def _train(args: argparse.Namespace) -> int:
     from baselines.hyperparams import algo_defaults
     from baselines.train import train
+    from descent_env.env import EnvConfig
 
     algo_defaults(args.algo)  # an unknown algorithm fails before anything is built
     env_kwargs = {"rider": _rider(args)}
@@ -139,10 +170,12 @@ def _train(args: argparse.Namespace) -> int:
         env_kwargs["mu_range"] = args.mu_range
     if args.procedural:
         env_kwargs["procedural"] = True
+    fields = {f.name for f in dataclasses.fields(EnvConfig)} - {"road", "rider"}
+    env_kwargs |= _assignments(args.env, "--env", fields)
+    overrides = _assignments(args.sb3, "--sb3", None)
     eval_road = None if args.eval_road == "none" else args.eval_road
-    path = train(
-        args.road, args.algo, args.timesteps, args.seed, args.out, env_kwargs, eval_road, n_envs=args.n_envs
-    )
+    path = train(args.road, args.algo, args.timesteps, args.seed, args.out, env_kwargs, eval_road,
+                 n_envs=args.n_envs, overrides=overrides)  # fmt: skip
     print(json.dumps(json.loads((path / "meta.json").read_text()), indent=2))
     return 0
 

@@ -85,6 +85,37 @@ def test_train_cli_rejects_an_unknown_algorithm(tmp_path, capsys) -> None:
 
     assert main(["train", "redebus", "--algo", "dqn", "--timesteps", "10", "--out", str(tmp_path)]) == 2
     assert "unknown algorithm 'dqn'" in capsys.readouterr().err
+    bad = [
+        "train",
+        "redebus",
+        "--algo",
+        "ppo",
+        "--timesteps",
+        "10",
+        "--out",
+        str(tmp_path),
+        "--env",
+        "preview=3",
+    ]
+    assert main(bad) == 2
+    assert "--env 'preview': not an EnvConfig field" in capsys.readouterr().err
+
+
+def test_train_cli_passes_env_fields_and_sb3_arguments(tmp_path) -> None:
+    from descent_env.cli import main
+
+    args = ["train", "redebus", "--algo", "ppo", "--timesteps", "128", "--out", str(tmp_path),
+            "--n-envs", "2", "--eval-road", "none", "--env", "speed_preview=true",
+            "--env", "preview_m=[0, 20]", "--sb3", "learning_rate=lin_1e-4", "--sb3", "n_steps=64",
+            "--sb3", "batch_size=64"]  # fmt: skip
+    assert main(args) == 0
+    agent = load_agent(tmp_path)
+    assert agent.meta["env_kwargs"]["speed_preview"] is True and agent.meta["env_kwargs"]["preview_m"] == [
+        0,
+        20,
+    ]
+    assert agent.meta["observation_dim"] == 8 + 6 * 2 and agent.meta["sb3_kwargs"]["n_steps"] == 64
+    assert agent.model.lr_schedule(1.0) == pytest.approx(1e-4)
 
 
 def test_an_agent_with_its_own_preview_rides_through_the_studies(tmp_path) -> None:
