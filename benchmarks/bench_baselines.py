@@ -3,11 +3,14 @@
     python benchmarks/bench_baselines.py --train runs/   # train the agents first (2 cores: ~5 min each)
     python benchmarks/bench_baselines.py --runs runs/    # only evaluate existing runs
 
-Trains (with ``--train``) PPO on l218-like for 2 M steps with seeds 0-19, seed 0 with μ
-randomised in [0.5, 0.9], and seed 0 on a pool of 512 procedural roads (5 M steps, random
-starts, a dense preview); then prints JSON: each agent's time, gap to the optimum and finish on l218-like
-and the seeds' finish rate; on the unseen real roads redebus, sa-calobra and arcalis
-(generalisation); at the true μ 0.4-0.9 against the OCP re-solved at that μ, beside the
+Trains (with ``--train``) PPO on l218-like for 2 M steps with seeds 0-19, the same 20
+seeds with the speed preview, seed 0 with μ randomised in [0.5, 0.9], seed 0 on a pool of
+512 procedural roads (5 M steps, random starts, a dense preview), and seed 0 on procedural
+roads as tight and narrow as the real ones with sa-calobra and arcalis in the pool (5 M
+steps, speed preview, a linear learning-rate schedule); then prints JSON: each agent's
+time, gap to the optimum and finish on l218-like and each group of seeds' finish rate; on
+the unseen real roads redebus, sa-calobra and arcalis (generalisation; an agent is not
+evaluated on the roads of its pool); at the true μ 0.4-0.9 against the OCP re-solved at that μ, beside the
 open- and closed-loop replays of the plan for μ = 0.75 (robustness); and with a GPS survey
 of the road as the map (noisy road data, errors 0.5-4 m, three surveys each). Budgets
 (steps, wall time) come from each run's meta.json. Runs are trained one after another
@@ -30,8 +33,18 @@ from baselines.studies import generalisation_study, robustness_study  # noqa: E4
 SEEDS = 20
 DENSE_PREVIEW = (0, 2, 4, 6, 8, 10, 12, 15, 18, 21, 25, 30, 35, 40, 50, 60, 70, 80, 100, 120, 150)
 POOL = {"procedural": True, "procedural_pool": 512, "random_start": True, "preview_m": DENSE_PREVIEW}
+REAL_POOL = {
+    **POOL,
+    "procedural_pool": 128,
+    "speed_preview": True,
+    "procedural_radius_m": (4.0, 150.0),
+    "procedural_width_m": (3.0, 7.0),
+    "procedural_grade": (-0.07, 0.14),
+    "road_pool": ("sa-calobra", "arcalis"),
+}
 AGENTS = {
     **{f"ppo_s{k}": {"seed": k} for k in range(SEEDS)},
+    **{f"ppo_sp_s{k}": {"seed": k, "env_kwargs": {"speed_preview": True}} for k in range(SEEDS)},
     "ppo_mu_s0": {"seed": 0, "env_kwargs": {"mu_range": (0.5, 0.9)}},
     "ppo_pool_s0": {
         "seed": 0,
@@ -40,14 +53,21 @@ AGENTS = {
         "n_envs": 32,
         "eval_road": "redebus",
     },
+    "ppo_poolr_s0": {
+        "seed": 0,
+        "env_kwargs": REAL_POOL,
+        "timesteps": 5_000_000,
+        "n_envs": 32,
+        "eval_road": "l218-like",
+        "overrides": {"learning_rate": "lin_3e-4"},
+    },
 }
+REAL_ROADS = ("redebus", "sa-calobra", "arcalis")
 
 
 def main() -> None:
     p = argparse.ArgumentParser()
-    p.add_argument(
-        "--runs", default="runs", help="folder of the runs (ppo_s0 ... ppo_s19, ppo_mu_s0, ppo_pool_s0)"
-    )
+    p.add_argument("--runs", default="runs", help=f"folder of the runs ({', '.join(AGENTS)})")
     p.add_argument("--train", action="store_true", help="train the missing runs first")
     p.add_argument("--timesteps", type=int, default=2_000_000)
     p.add_argument("--out", default="out/bench_baselines")
@@ -63,13 +83,17 @@ def main() -> None:
             steps = spec.get("timesteps", args.timesteps)
             train("l218-like", "ppo", steps, spec["seed"], runs / name, env_kwargs=spec.get("env_kwargs", {}),
                   eval_road=spec.get("eval_road", "procedural"), eval_freq_steps=100_000, eval_episodes=2,
-                  n_envs=spec.get("n_envs"), progress_bar=False)  # fmt: skip
+                  n_envs=spec.get("n_envs"), progress_bar=False, overrides=spec.get("overrides"))  # fmt: skip
     trained = {name: f"sb3:{runs / name}" for name in AGENTS if (runs / name / "model.zip").is_file()}
     if not trained:
         raise SystemExit(f"no trained runs under {runs}: run with --train")
-    seeds = {k: v for k, v in trained.items() if k.startswith("ppo_s")}
-    others = {k: v for k, v in trained.items() if not k.startswith("ppo_s")}
-    first = dict(list(seeds.items())[:1])  # ppo_s0 where it exists
+    groups = {
+        g: {k: v for k, v in trained.items() if k.startswith(f"{g}_s") and k[len(g) + 2 :].isdigit()}
+        for g in ("ppo", "ppo_sp")
+    }
+    seeds = groups["ppo"] | groups["ppo_sp"]
+    others = {k: v for k, v in trained.items() if k not in seeds}
+    first = {k: v for k, v in trained.items() if k in ("ppo_s0", "ppo_sp_s0")}
     executor = LocalExecutor(args.processes)
     out = Path(args.out)
     budgets = {name: json.loads((runs / name / "meta.json").read_text()) for name in trained}
@@ -77,7 +101,20 @@ def main() -> None:
         {"heuristic": "heuristic", "ocp replay": "ocp", **seeds, **others}, ("l218-like",), executor=executor,
         out=out / "l218",
     )  # fmt: skip
-    seed_rows = [r for r in l218 if r["controller"] in seeds]
+
+    def seed_summary(group: dict[str, str]) -> dict:
+        rows = [r for r in l218 if r["controller"] in group]
+        gaps = [r["gap_pct"] for r in rows if r.get("gap_pct") is not None]
+        return {
+            "seeds": len(rows),
+            "finish_rate": sum(r["finish_rate"] for r in rows) / max(len(rows), 1),
+            "gaps_pct": sorted(round(g, 2) for g in gaps),
+            "within_3_pct": sum(1 for g in gaps if g <= 3.0),
+        }
+
+    def pool_roads(name: str) -> tuple[str, ...]:
+        return tuple(budgets[name]["env_kwargs"].get("road_pool", ()))
+
     result = {
         "budgets": {
             k: {
@@ -88,18 +125,20 @@ def main() -> None:
             for k, m in budgets.items()
         },
         "l218-like": l218,
-        "l218-like seeds": {
-            "seeds": len(seed_rows),
-            "finish_rate": sum(r["finish_rate"] for r in seed_rows) / max(len(seed_rows), 1),
-            "gaps_pct": sorted(round(r["gap_pct"], 2) for r in seed_rows if r.get("gap_pct") is not None),
-            "within_3_pct": sum(1 for r in seed_rows if r.get("gap_pct") is not None and r["gap_pct"] <= 3.0),
-        },
-        "unseen real roads": generalisation_study(
-            {"heuristic": "heuristic", **first, **others},
-            ("redebus", "sa-calobra", "arcalis"),
-            executor=executor,
-            out=out / "unseen",
-        ),  # fmt: skip
+        "l218-like seeds": {g: seed_summary(group) for g, group in groups.items() if group},
+        "unseen real roads": [
+            row
+            for road in REAL_ROADS
+            for row in generalisation_study(
+                {
+                    "heuristic": "heuristic",
+                    **{k: v for k, v in {**first, **others}.items() if road not in pool_roads(k)},
+                },
+                (road,),
+                executor=executor,
+                out=out / "unseen" / road,
+            )
+        ],  # fmt: skip
         "robustness": robustness_study(
             "l218-like",
             {
