@@ -227,8 +227,8 @@ def _meta_path(path: Path) -> Path:
 
 
 def observation_kwargs(path: str | Path) -> dict[str, Any]:
-    """The env options that shape a trained model's observations (its preview points and
-    whether it sees the speed preview), from its run's meta.json: an env built with them
+    """The env options that shape a trained model's observations (its preview points,
+    whether it sees the speed preview, its heading scale), from its run's meta.json: an env built with them
     observes the road as the model was trained to. Empty where there is no run there
     (loading it then says what is missing)."""
     path = Path(path)
@@ -239,7 +239,7 @@ def observation_kwargs(path: str | Path) -> dict[str, Any]:
     return {
         k: tuple(v) if isinstance(v, list) else v
         for k, v in meta["env_kwargs"].items()
-        if k in ("preview_m", "speed_preview")
+        if k in ("preview_m", "speed_preview", "heading_scale_rad")
     }
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -65,6 +66,9 @@ class EnvConfig:
     survey_seed: int = 0
     # a sixth preview channel: the centerline's quasi-steady speed limit (descent_env.qss)
     speed_preview: bool = False
+    # observation 1 is χ / this: π/2 maps the crash limit to about ±1, but the heading errors
+    # that matter on a 3 m road (1-3°) then read ±0.01-0.03; 0.1 rad reads them ±0.2-0.5
+    heading_scale_rad: float = math.pi / 2
 
 
 class DescentEnv(gym.Env):
@@ -87,8 +91,9 @@ class DescentEnv(gym.Env):
     ``Box(-10, 10, (8 + 5 P,), float32)``, P preview points (``8 + 6 P`` with
     ``speed_preview``):
     0 lateral position 2n/(w_l + w_r) − (w_l − w_r)/(w_l + w_r) (−1 right edge, +1 left);
-    1 heading error χ/(π/2); 2 speed v/20 m/s; 3-6 the envelope's reach about its interior
-    point in m/s² / g: braking, accelerating, left, right; 7 progress s/L; then at each
+    1 heading error χ/``heading_scale_rad`` (default π/2); 2 speed v/20 m/s; 3-6 the
+    envelope's reach about its interior point in m/s² / g: braking, accelerating, left,
+    right; 7 progress s/L; then at each
     preview distance d (default 0, 10, ..., 150 m): Ω_z·20 m, pitch·5, bank·5, w_l/5 m,
     w_r/5 m; with ``speed_preview`` then, at each d, the fastest quasi-steady speed along the
     map's centerline / 20 m/s (:func:`descent_env.qss.qss_profile`, the configured rider and
@@ -187,6 +192,8 @@ class DescentEnv(gym.Env):
             raise ValueError(
                 f"DescentEnv: lateral margins 2 x {cfg.lateral_margin_m} m are wider than the road"
             )
+        if not cfg.heading_scale_rad > 0:
+            raise ValueError(f"DescentEnv: heading_scale_rad must be > 0, got {cfg.heading_scale_rad}")
         if not (cfg.v0_mps > cfg.stall_mps):
             raise ValueError(f"DescentEnv: v0_mps must exceed stall_mps, got {cfg.v0_mps}")
         if cfg.mu_range is not None and not (0.2 <= min(cfg.mu_range) <= max(cfg.mu_range) <= 1.4):
@@ -542,7 +549,7 @@ def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray,
     mu, clamp = _mu_of(envelope, mu, n), end_m is not None
     return kernels.observe_many(s, y, mu, start, end, clamp, preview, table, ptable,
                                 _NO_SPEED if speed is None else speed, geom, coef, grid, par,
-                                cfg.gg_margin_mps2, noise, OBS_BOUND)  # fmt: skip
+                                cfg.gg_margin_mps2, noise, OBS_BOUND, cfg.heading_scale_rad)  # fmt: skip
 
 
 _NO_NOISE = np.zeros((0, 0))

@@ -253,7 +253,7 @@ def advance_many(s, y, actions, mu, end, table, geom, coef, mu_grid, par, cfg):
 
 @njit(cache=True, error_model="numpy")
 def observe_many(s, y, mu, start, end, clamp, preview, table, ptable, speed, geom, coef, mu_grid, par, margin,
-                 noise, bound):  # fmt: skip
+                 noise, bound, heading_scale):  # fmt: skip
     """Observations (N, 8 + C P) of N riders, float32 (see the env card); the preview read
     from ``ptable`` (the road as the rider's map has it, on the same grid) and, when
     ``speed`` (per cell: value, slope) has rows, a sixth channel of its speed / 20 m/s
@@ -269,7 +269,7 @@ def observe_many(s, y, mu, start, end, clamp, preview, table, ptable, speed, geo
         wl, wr = _at(table, i, w, 5), _at(table, i, w, 6)
         gx, gy, gz, az = _loads(s[r], n, chi, max(v, 0.1), table, geom)
         obs[0] = (2 * n - (wl - wr)) / (wl + wr)
-        obs[1], obs[2] = chi / (math.pi / 2), v / 20.0
+        obs[1], obs[2] = chi / heading_scale, v / 20.0
         for k in range(4):
             obs[3 + k] = _radius(REACH_ALPHAS[k], max(v, 0.1), gx, gy, gz, az, mu[r], margin, coef, mu_grid,
                                  par) / GRAVITY_MPS2  # fmt: skip

@@ -193,6 +193,23 @@ def test_speed_preview_is_the_maps_centerline_qss_profile(envelopes) -> None:
     assert 0.6 * v_friction < v50 <= v_friction
 
 
+def test_heading_scale_only_rescales_the_heading_entry(envelopes) -> None:
+    default, fine = make().unwrapped, make(heading_scale_rad=0.1).unwrapped
+    a = np.array([0.0, 0.5], dtype=np.float32)  # steer left: a heading error builds up
+    for env in (default, fine):
+        env.reset(seed=0)
+        for _ in range(5):
+            obs = env.step(a)[0]
+        chi = env._state[1]
+    assert chi > 0.01
+    o_default, o_fine = default._observation(), fine._observation()
+    assert o_default[1] == pytest.approx(chi / (np.pi / 2), rel=1e-6)
+    assert o_fine[1] == pytest.approx(chi / 0.1, rel=1e-6)
+    assert np.array_equal(np.delete(o_default, 1), np.delete(o_fine, 1)) and np.array_equal(obs, o_fine)
+    with pytest.raises(ValueError, match="heading_scale_rad"):
+        make(heading_scale_rad=0.0)
+
+
 def test_native_vector_env_equals_sync_vector_env(envelopes) -> None:
     kwargs = {"random_start": True, "mu_range": (0.6, 0.9)}
     sync = gym.make_vec("descent_env/Descent-v0", num_envs=4, vectorization_mode="sync", **kwargs)
