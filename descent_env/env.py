@@ -93,12 +93,12 @@ class DescentEnv(gym.Env):
     0 lateral position 2n/(w_l + w_r) − (w_l − w_r)/(w_l + w_r) (−1 right edge, +1 left);
     1 heading error χ/``heading_scale_rad`` (default π/2); 2 speed v/20 m/s; 3-6 the
     envelope's reach about its interior point in m/s² / g: braking, accelerating, left,
-    right; 7 progress s/L; then at each
-    preview distance d (default 0, 10, ..., 150 m): Ω_z·20 m, pitch·5, bank·5, w_l/5 m,
-    w_r/5 m; with ``speed_preview`` then, at each d, the fastest quasi-steady speed along the
-    map's centerline / 20 m/s (:func:`descent_env.qss.qss_profile`, the configured rider and
-    ``gg_margin_mps2``: where the envelope lets one ride the centerline, braking in time for
-    what lies ahead; held at the finish). Clipped to ±10. Noisy road data: with
+    right; 7 progress s/L; then at each preview distance d (default 0, 10, ..., 150 m):
+    Ω_z·20 m, pitch·5, bank·5, w_l/5 m, w_r/5 m; with ``speed_preview`` then, at each d,
+    the fastest quasi-steady speed along the map's centerline / 20 m/s
+    (:func:`descent_env.qss.qss_profile`, the configured rider and ``gg_margin_mps2``:
+    where the envelope lets one ride the centerline, braking in time for what lies ahead;
+    held at the finish). Clipped to ±10. Noisy road data: with
     ``survey_noise_m`` > 0 the preview is read from a GPS survey of the road
     (:func:`descent_env.road_survey.surveyed_road`, seeded by ``survey_seed``;
     ``env.map_road``) while the rider rides, and entries 0-7 describe, the true road;
@@ -325,12 +325,12 @@ class DescentVectorEnv(gym.vector.VectorEnv):
             self.map_road = self.road
             self._speed = None
             if cfg.speed_preview:  # each road's own profile, on its stretch of the joined grid
-                joined, envelope = self.road.s_m, self.single._base_envelope
-                self._speed = _per_cell(np.concatenate([
-                    np.interp(r.s_m[0] + s - a, r.s_m, qss_speed(r, envelope, cfg.gg_margin_mps2))
-                    for r, a, b in zip(roads, self._starts, self._ends, strict=True)
-                    for s in [joined[(joined >= a - 1e-9) & (joined <= b + 1e-9)]]
-                ]))  # fmt: skip
+                joined, speeds = self.road.s_m, []
+                for r, a, b in zip(roads, self._starts, self._ends, strict=True):
+                    local = joined[(joined >= a - 1e-9) & (joined <= b + 1e-9)] - a
+                    v = qss_speed(r, self.single._base_envelope, cfg.gg_margin_mps2)
+                    speeds.append(np.interp(r.s_m[0] + local, r.s_m, v))
+                self._speed = _per_cell(np.concatenate(speeds))
         else:
             self.road, self.map_road = self.single.road, self.single.map_road
             self._starts, self._ends = np.zeros(1), np.array([self.road.length_m])
