@@ -57,6 +57,8 @@ class EnvConfig:
     procedural_radius_m: tuple[float, float] = (8.0, 150.0)  # the bends' radii (log-uniform)
     procedural_width_m: tuple[float, float] = (4.0, 7.0)
     procedural_grade: tuple[float, float] = (0.02, 0.12)  # downhill positive
+    procedural_straight_m: tuple[float, float] = (15.0, 300.0)
+    procedural_angle_deg: tuple[float, float] = (20.0, 180.0)  # each bend's turn
     procedural_pool: int = 0  # > 0: draw among this many seeded roads, each built once (fast resets)
     # named roads (bundled or files) in the pool beside the procedural ones, drawn by length
     road_pool: tuple[str, ...] = ()
@@ -113,10 +115,12 @@ class DescentEnv(gym.Env):
     the env's seeded generator (the id ``descent_env/Descent-procedural-v0``);
     ``procedural_pool=K`` draws among K fixed seeds instead, each road built once per
     process (building one takes longer than a short episode: this is for training);
-    ``procedural_radius_m``, ``procedural_width_m`` and ``procedural_grade`` set the bends'
-    radii, the widths and the grades. ``road_pool`` adds named roads (bundled or files) to
-    the pool: an episode rides one of them with their share of the pool's length (each
-    procedural road counted at ``procedural_length_m``), else a procedural one.
+    ``procedural_radius_m``, ``procedural_width_m``, ``procedural_grade``,
+    ``procedural_straight_m`` and ``procedural_angle_deg`` set the ranges of the bends'
+    radii, the widths, the grades, the straights' lengths and the bends' turns.
+    ``road_pool`` adds named roads (bundled or files) to the pool: an episode rides one of
+    them with their share of the pool's length (each procedural road counted at
+    ``procedural_length_m``), else a procedural one.
 
     ## Starting State
     s = 0, n = n0, χ = 0, v = v0. With ``random_start``, s is uniform over the first 80 %
@@ -430,8 +434,9 @@ def _draw_pool_road(rng: np.random.Generator, cfg: EnvConfig, named: list[Road])
 def _procedural(seed: int, cfg: EnvConfig, pooled: bool) -> Road:
     """The procedural road ``seed`` of ``cfg``'s distribution (a pool's roads built once)."""
     build = _pooled_road if pooled else procedural_road
-    return build(seed, cfg.procedural_length_m, radius_m=tuple(cfg.procedural_radius_m),
-                 width_m=tuple(cfg.procedural_width_m), grade=tuple(cfg.procedural_grade))  # fmt: skip
+    ranges = {name: tuple(getattr(cfg, f"procedural_{name}"))
+              for name in ("radius_m", "width_m", "grade", "straight_m", "angle_deg")}  # fmt: skip
+    return build(seed, cfg.procedural_length_m, **ranges)
 
 
 def _safe_start(road: Road, envelope: Envelope, cfg: EnvConfig, s_m: float, mu: float) -> float:

@@ -208,31 +208,35 @@ def l218_like(spacing_m: float = 1.0) -> Road:
 def procedural_road(seed: int, length_m: float = 1500.0, spacing_m: float = 1.0,
                     radius_m: tuple[float, float] = (8.0, 150.0),
                     width_m: tuple[float, float] = (4.0, 7.0),
-                    grade: tuple[float, float] = (0.02, 0.12)) -> Road:  # fmt: skip
+                    grade: tuple[float, float] = (0.02, 0.12),
+                    straight_m: tuple[float, float] = (15.0, 300.0),
+                    angle_deg: tuple[float, float] = (20.0, 180.0)) -> Road:  # fmt: skip
     """A random descent of about ``length_m``, reproducible by ``seed``: straights of
-    15-300 m between clothoid bends of ``radius_m`` (log-uniform, default 8-150 m) turning
-    20-180°, a grade drawn from ``grade`` (default 2-12 %, positive downhill) at six knots
-    along the road, unbanked, ``width_m`` wide (default 4-7 m); no bend tighter than 0.7 ×
-    the width (the inner edge stays outside the bend's centre). The defaults cover redebus
-    (5 m wide, 11 m hairpins) and sa-calobra's hairpins in series; radii (4, 150), widths
-    (3, 7) and grades (−0.07, 0.14) reach the 4-5 m OpenStreetMap hairpins, 3 m lanes and
-    counter-slopes of sa-calobra and arcalis."""
-    (r_lo, r_hi), (w_lo, w_hi), (g_lo, g_hi) = radius_m, width_m, grade
-    if not (0 < r_lo <= r_hi and 0 < w_lo <= w_hi and g_lo <= g_hi):
-        raise ValueError(
-            f"procedural_road: radius_m {radius_m}, width_m {width_m}, grade {grade} need low <= high, "
-            "radii and widths > 0"
-        )
+    ``straight_m`` (default 15-300 m) between clothoid bends of ``radius_m`` (log-uniform,
+    default 8-150 m) turning ``angle_deg`` (default 20-180°), a grade drawn from ``grade``
+    (default 2-12 %, positive downhill) at six knots along the road, unbanked, ``width_m``
+    wide (default 4-7 m); no bend tighter than 0.7 × the width (the inner edge stays outside
+    the bend's centre). The defaults cover redebus (5 m wide, 11 m hairpins) and
+    sa-calobra's hairpins in series; radii (4, 150), widths (3, 7) and grades (−0.07, 0.14)
+    reach the 4-5 m OpenStreetMap hairpins, 3 m lanes and counter-slopes of sa-calobra and
+    arcalis; straights from 3 m and bends from 5° add the kinks of a digitised centerline
+    (arcalis's OSM polyline: bends of 10-20 m in series)."""
+    ranges = {"radius_m": radius_m, "width_m": width_m, "grade": grade, "straight_m": straight_m,
+              "angle_deg": angle_deg}  # fmt: skip
+    for name, (lo, hi) in ranges.items():
+        if not (lo <= hi and (name == "grade" or lo > 0)):
+            raise ValueError(f"procedural_road: {name} {(lo, hi)} needs low <= high (and low > 0)")
+    (r_lo, r_hi), (w_lo, w_hi) = radius_m, width_m
     rng = np.random.default_rng(seed)
     parts: list[tuple[float, ...]] = []  # (length,) straights, (radius, angle, transition) bends
     total = 0.0
     while total < length_m:
         if len(parts) % 2 == 0:
-            parts.append((float(rng.uniform(15.0, 300.0)),))
+            parts.append((float(rng.uniform(*straight_m)),))
             total += parts[-1][0]
         else:
             radius = float(np.exp(rng.uniform(np.log(r_lo), np.log(r_hi)))) * rng.choice([-1.0, 1.0])
-            angle = float(rng.uniform(20.0, 180.0))
+            angle = float(rng.uniform(*angle_deg))
             transition = float(min(rng.uniform(10.0, 30.0), 0.5 * np.deg2rad(angle) * abs(radius)))
             parts.append((radius, angle, transition))
             total += np.deg2rad(angle) * abs(radius) + transition

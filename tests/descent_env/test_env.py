@@ -276,6 +276,13 @@ def test_procedural_roads_are_seeded_and_plausible(envelopes) -> None:
         grades.extend(np.tan(env.road.pitch_rad[[0, -1]]))
         assert radii[-1] >= max(4.0, 0.7 * widths[-1]) * 0.99 and 3.0 <= widths[-1] <= 7.0
     assert min(radii) < 8.0 and min(widths) < 4.0 and min(grades) < 0 < max(grades) <= 0.14
+    # kinks: 3 m straights between 20 m bends of exactly 10° each
+    kinked = procedural_road(3, 600.0, radius_m=(20.0, 20.0), straight_m=(3.0, 3.0), angle_deg=(10.0, 10.0))
+    turns = np.trapezoid(np.abs(kinked.dheading_radpm), kinked.s_m) / np.deg2rad(10.0)
+    assert kinked.min_radius_m == pytest.approx(20.0, rel=0.01) and turns > 30
+    assert turns == pytest.approx(round(turns), abs=0.05)
+    with pytest.raises(ValueError, match="straight_m"):
+        procedural_road(0, straight_m=(5.0, 1.0))
     from descent_env.env import DescentEnv, DescentVectorEnv
 
     with pytest.raises(ValueError, match="procedural_pool"):
