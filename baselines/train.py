@@ -24,6 +24,8 @@ from baselines.vec_env import make_vec_env
 from descent_env.params import RiderBike
 
 META = "meta.json"
+#: the EnvConfig fields that lay out an agent's observations (recorded in its meta.json)
+OBSERVATION_FIELDS = ("preview_m", "speed_preview", "heading_scale_rad")
 
 
 def _algo_class(name: str):
@@ -182,6 +184,17 @@ class Agent:
                 f"{self.path}: the model was trained on observations of {self.meta['observation_dim']} "
                 f"values (preview {preview}); this env gives {dim}"
             )
+        from descent_env.env import EnvConfig
+
+        trained = self.meta["env_kwargs"]
+        for name in OBSERVATION_FIELDS:  # the same size can still mean other values
+            want = trained.get(name, getattr(EnvConfig(), name))
+            have = getattr(env.config, name)
+            if not np.array_equal(np.asarray(want, dtype=float), np.asarray(have, dtype=float)):
+                raise ValueError(
+                    f"{self.path}: the model was trained with {name} = {want}; this env has {have} "
+                    "(build it with baselines.controllers.env_for)"
+                )
         scale = [env.config.ax_scale_mps2, env.config.ay_scale_mps2]
         if self.meta.get("action_scale_mps2") != scale:
             raise ValueError(
@@ -239,7 +252,7 @@ def observation_kwargs(path: str | Path) -> dict[str, Any]:
     return {
         k: tuple(v) if isinstance(v, list) else v
         for k, v in meta["env_kwargs"].items()
-        if k in ("preview_m", "speed_preview", "heading_scale_rad")
+        if k in OBSERVATION_FIELDS
     }
 
 
