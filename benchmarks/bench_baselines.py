@@ -5,12 +5,12 @@
 
 Trains (with ``--train``) PPO on l218-like for 2 M steps with seeds 0-19, the same 20
 seeds with the speed preview, seed 0 with μ randomised in [0.5, 0.9], seed 0 on a pool of
-512 procedural roads (5 M steps, random starts, a dense preview), and seed 0 on procedural
-roads as tight and narrow as the real ones with sa-calobra and arcalis in the pool (5 M
-steps, speed preview, a linear learning-rate schedule); then prints JSON: each agent's
-time, gap to the optimum and finish on l218-like and each group of seeds' finish rate; on
-the unseen real roads redebus, sa-calobra and arcalis (generalisation; an agent is not
-evaluated on the roads of its pool); at the true μ 0.4-0.9 against the OCP re-solved at that μ, beside the
+512 procedural roads (5 M steps, random starts, a dense preview: agent A), and seed 0 on
+512 procedural roads as tight, narrow and kinked as the real ones (5 M steps, the speed
+preview, a finer heading scale, a linear learning-rate schedule: agent B); then prints
+JSON: each agent's time, gap to the optimum and finish on l218-like and each group of
+seeds' finish rate; on the unseen real roads redebus, sa-calobra and arcalis
+(generalisation); at the true μ 0.4-0.9 against the OCP re-solved at that μ, beside the
 open- and closed-loop replays of the plan for μ = 0.75 (robustness); and with a GPS survey
 of the road as the map (noisy road data, errors 0.5-4 m, three surveys each). Budgets
 (steps, wall time) come from each run's meta.json. Runs are trained one after another
@@ -33,14 +33,15 @@ from baselines.studies import generalisation_study, robustness_study  # noqa: E4
 SEEDS = 20
 DENSE_PREVIEW = (0, 2, 4, 6, 8, 10, 12, 15, 18, 21, 25, 30, 35, 40, 50, 60, 70, 80, 100, 120, 150)
 POOL = {"procedural": True, "procedural_pool": 512, "random_start": True, "preview_m": DENSE_PREVIEW}
-REAL_POOL = {
+REAL_LIKE_POOL = {  # agent B: procedural roads with the real roads' hairpins, lanes, slopes, kinks
     **POOL,
-    "procedural_pool": 128,
     "speed_preview": True,
+    "heading_scale_rad": 0.1,
     "procedural_radius_m": (4.0, 150.0),
     "procedural_width_m": (3.0, 7.0),
     "procedural_grade": (-0.07, 0.14),
-    "road_pool": ("sa-calobra", "arcalis"),
+    "procedural_straight_m": (3.0, 300.0),
+    "procedural_angle_deg": (5.0, 180.0),
 }
 AGENTS = {
     **{f"ppo_s{k}": {"seed": k} for k in range(SEEDS)},
@@ -53,9 +54,9 @@ AGENTS = {
         "n_envs": 32,
         "eval_road": "redebus",
     },
-    "ppo_poolr_s0": {
+    "ppo_poolb_s0": {
         "seed": 0,
-        "env_kwargs": REAL_POOL,
+        "env_kwargs": REAL_LIKE_POOL,
         "timesteps": 5_000_000,
         "n_envs": 32,
         "eval_road": "l218-like",
@@ -112,9 +113,6 @@ def main() -> None:
             "within_3_pct": sum(1 for g in gaps if g <= 3.0),
         }
 
-    def pool_roads(name: str) -> tuple[str, ...]:
-        return tuple(budgets[name]["env_kwargs"].get("road_pool", ()))
-
     result = {
         "budgets": {
             k: {
@@ -126,19 +124,12 @@ def main() -> None:
         },
         "l218-like": l218,
         "l218-like seeds": {g: seed_summary(group) for g, group in groups.items() if group},
-        "unseen real roads": [
-            row
-            for road in REAL_ROADS
-            for row in generalisation_study(
-                {
-                    "heuristic": "heuristic",
-                    **{k: v for k, v in {**first, **others}.items() if road not in pool_roads(k)},
-                },
-                (road,),
-                executor=executor,
-                out=out / "unseen" / road,
-            )
-        ],  # fmt: skip
+        "unseen real roads": generalisation_study(
+            {"heuristic": "heuristic", **first, **others},
+            REAL_ROADS,
+            executor=executor,
+            out=out / "unseen",
+        ),
         "robustness": robustness_study(
             "l218-like",
             {
