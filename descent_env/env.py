@@ -131,7 +131,8 @@ class DescentEnv(gym.Env):
 
     ## Episode End
     Terminated: the finish line (s = L), a crash (the rider leaves the road, less the
-    lateral margin, or turns backwards, |χ| ≥ 85°), a stall (v < ``stall_mps``).
+    lateral margin, or turns backwards, |χ| ≥ 85°), a stall (v falls below ``stall_mps``
+    within the step: the rider stops there, the state as the step began).
     Truncated: the step cap only (default 4 × L / Δs).
 
     ## Arguments

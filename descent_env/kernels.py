@@ -218,28 +218,43 @@ def advance_many(s, y, actions, mu, end, table, geom, coef, mu_grid, par, cfg):
         ds = min(cfg[0], end[r] - s[r])
         h = ds / substeps
         yn = yr.copy()
+        v_low = yr[2]  # the lowest speed RK4 passes through
         for k in range(substeps):  # RK4, controls held
             si = s[r] + k * h
             _rates(si, yn, ax, ay, table, geom, k1)
             for q in range(4):
                 yt[q] = yn[q] + h / 2 * k1[q]
+            v_low = min(v_low, yt[2])
             _rates(si + h / 2, yt, ax, ay, table, geom, k2)
             for q in range(4):
                 yt[q] = yn[q] + h / 2 * k2[q]
+            v_low = min(v_low, yt[2])
             _rates(si + h / 2, yt, ax, ay, table, geom, k3)
             for q in range(4):
                 yt[q] = yn[q] + h * k3[q]
+            v_low = min(v_low, yt[2])
             _rates(si + h, yt, ax, ay, table, geom, k4)
             for q in range(4):
                 yn[q] = yn[q] + h / 6 * (k1[q] + 2 * k2[q] + 2 * k3[q] + k4[q])
+            v_low = min(v_low, yn[2])
         s_new = s[r] + ds
+        # a stall: the speed falls below stall_mps within the step. Braking to a standstill,
+        # RK4 passes through v ≈ 0, where the spatial equations divide by v, and returns
+        # nonsense (speeds, headings, time running backwards): the rider stops where the step
+        # began, the state left as it was. (Time running backwards at speed means
+        # 1 − nΩ_z < 0: beyond the bend's centre, off the road.)
+        stalled = not (v_low >= cfg[6])  # (NaN too)
+        if stalled:
+            yn[:] = yr
+            s_new = s[r]
         i, w = _cell(s_new, geom)
         wl, wr = _at(table, i, w, 5) - cfg[5], _at(table, i, w, 6) - cfg[5]
-        finite = np.isfinite(yn).all()
-        crashed = (not finite) or yn[0] > wl or yn[0] < -wr or abs(yn[1]) >= math.radians(85)
-        stalled = (not crashed) and yn[2] < cfg[6]
+        sane = np.isfinite(yn).all() and yn[3] >= yr[3]
+        crashed = (not stalled) and (
+            (not sane) or yn[0] > wl or yn[0] < -wr or abs(yn[1]) >= math.radians(85)
+        )
         finished = (not (crashed or stalled)) and s_new >= end[r] - 1e-9
-        if not finite:
+        if not sane:
             yn[:] = yr
         dt = max(yn[3] - yr[3], 0.0)
         penalty = (end[r] - s_new) / cfg[7] if (crashed or stalled) else 0.0

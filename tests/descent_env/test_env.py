@@ -97,6 +97,16 @@ def test_ending_early_never_pays(envelopes) -> None:
         assert total < -optimum.time_s + 1e-6
 
 
+def test_braking_to_a_standstill_inside_a_step_is_a_stall(envelopes) -> None:
+    """At 2 m/s full braking stops the rider within a 2 m step: no crash, no nonsense state."""
+    env = make(road="redebus", v0_mps=2.0).unwrapped
+    env.reset(seed=0)
+    _, reward, terminated, _, info = env.step(np.array([-1.0, 0.0], dtype=np.float32))
+    assert terminated and info["stalled"] and not info["crashed"]
+    assert info["s_m"] == 0.0 and info["t_s"] == 0.0 and info["v_mps"] == 2.0
+    assert reward == pytest.approx(-env.road.length_m / 2.0)  # the whole road still to go at 2 m/s
+
+
 def test_nan_action_raises(envelopes) -> None:
     env = make()
     env.reset(seed=0)
