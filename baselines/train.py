@@ -240,10 +240,10 @@ def _meta_path(path: Path) -> Path:
 
 
 def observation_kwargs(path: str | Path) -> dict[str, Any]:
-    """The env options that shape a trained model's observations (its preview points,
-    whether it sees the speed preview, its heading scale), from its run's meta.json: an env built with them
-    observes the road as the model was trained to. Empty where there is no run there
-    (loading it then says what is missing)."""
+    """The env options that shape a trained model's observations (:data:`OBSERVATION_FIELDS`:
+    its preview points, the speed preview, the heading scale), from its run's meta.json: an
+    env built with them observes the road as the model was trained to. Empty where there is
+    no run there (loading it then says what is missing)."""
     path = Path(path)
     try:
         meta = json.loads(_meta_path(path).read_text())
