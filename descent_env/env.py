@@ -286,12 +286,16 @@ class DescentEnv(gym.Env):
 
     # ------------------------------------------------------------------ helpers
     def _observation(self) -> np.ndarray:
+        return observe(self.road, self.envelope, self.config, self.preview, np.array([self._s]),
+                       self._state[None, :], None, self.np_random, map_road=self.map_road,
+                       speed=self._speed_table())[0]  # fmt: skip
+
+    def _speed_table(self) -> np.ndarray | None:
+        """The speed preview's table for the current map (None without a speed preview)."""
         cfg = self.config
-        speed = None
-        if cfg.speed_preview:
-            speed = speed_args(self.map_road, self._base_envelope, cfg.gg_margin_mps2)
-        return observe(self.road, self.envelope, cfg, self.preview, np.array([self._s]), self._state[None, :],
-                       None, self.np_random, map_road=self.map_road, speed=speed)[0]  # fmt: skip
+        return (
+            speed_args(self.map_road, self._base_envelope, cfg.gg_margin_mps2) if cfg.speed_preview else None
+        )
 
 
 class DescentVectorEnv(gym.vector.VectorEnv):
@@ -332,18 +336,14 @@ class DescentVectorEnv(gym.vector.VectorEnv):
             if cfg.speed_preview:  # each road's own profile, on its stretch of the joined grid
                 joined, speeds = self.road.s_m, []
                 for r, a, b in zip(roads, self._starts, self._ends, strict=True):
-                    local = joined[(joined >= a - 1e-9) & (joined <= b + 1e-9)] - a
+                    local = joined[np.searchsorted(joined, a - 1e-9) : np.searchsorted(joined, b + 1e-9)] - a
                     v = qss_speed(r, self.single._base_envelope, cfg.gg_margin_mps2)
                     speeds.append(np.interp(r.s_m[0] + local, r.s_m, v))
                 self._speed = _per_cell(np.concatenate(speeds))
         else:
             self.road, self.map_road = self.single.road, self.single.map_road
             self._starts, self._ends = np.zeros(1), np.array([self.road.length_m])
-            self._speed = (
-                speed_args(self.map_road, self.single._base_envelope, cfg.gg_margin_mps2)
-                if cfg.speed_preview
-                else None
-            )
+            self._speed = self.single._speed_table()
         self.single_observation_space = self.single.observation_space
         self.single_action_space = self.single.action_space
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
