@@ -1,4 +1,4 @@
-"""``descent train | rollout | compare | study``: RL baselines against the optimum."""
+"""``descent train | rollout | select | compare | study``: RL baselines against the optimum."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import json
 from dataclasses import replace
+from pathlib import Path
 
 from descent_env.params import PRESETS, preset
 from descent_env.roads import BUNDLED
@@ -89,6 +90,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--json", action="store_true")
     _rider_args(c)
     c.set_defaults(func=_compare)
+
+    sel = sub.add_parser(
+        "select", help="ride every checkpoint of a run on evaluation tasks, keep the best as RUN/selected"
+    )
+    sel.add_argument("run", metavar="RUN", help="a run folder of descent train")
+    sel.add_argument(
+        "--road", action="append", default=[], metavar="ROAD",
+        help="a road ridden once from its start (repeatable; default: the run's training road)",
+    )  # fmt: skip
+    sel.add_argument(
+        "--procedural", type=int, default=0, metavar="K",
+        help="also K held-out procedural roads of the run's training distribution",
+    )  # fmt: skip
+    _executor_args(sel)
+    sel.set_defaults(func=_select)
 
     s = sub.add_parser("study", help="margins, robustness and generalisation studies")
     studies = s.add_subparsers(dest="study", required=True)
@@ -223,6 +239,28 @@ def _compare(args: argparse.Namespace) -> int:
                 f"{r['controller'][-28:]:>28} {t:>9} {g:>7} {r['finish_rate']:6.2f} "
                 f"{r['braking_share']:7.3f} {r['max_abs_ay_mps2']:7.2f}"
             )
+    return 0
+
+
+def _select(args: argparse.Namespace) -> int:
+    from baselines.select import procedural_task, road_task, select_checkpoint
+    from baselines.train import META
+
+    roads = args.road
+    if not roads and not args.procedural:
+        trained = json.loads((Path(args.run) / META).read_text())["env_kwargs"]
+        if trained.get("procedural"):
+            raise ValueError(f"{args.run}: trained on procedural roads; give --road or --procedural K")
+        roads = [trained["road"]]
+    tasks = [road_task(args.run, r) for r in roads]
+    if args.procedural:
+        tasks.append(procedural_task(args.run, args.procedural))
+    selection = select_checkpoint(args.run, tasks, _executor(args))
+    for r in selection["models"]:
+        done = f"{r['finished']}/{r['episodes']}"
+        print(f"{r['steps']:>10d} steps  return {r['total_return']:10.2f}  finished {done}")
+    best = selection["selected"]
+    print(f"selected {best['model']} ({best['steps']} steps) -> {Path(args.run) / 'selected' / 'model.zip'}")
     return 0
 
 

@@ -25,7 +25,7 @@ from descent_env.params import RiderBike
 
 META = "meta.json"
 #: the EnvConfig fields that lay out an agent's observations (recorded in its meta.json)
-OBSERVATION_FIELDS = ("preview_m", "speed_preview", "heading_scale_rad")
+OBSERVATION_FIELDS = ("preview_m", "speed_preview", "line_preview", "heading_scale_rad")
 
 
 def _algo_class(name: str):
@@ -229,10 +229,10 @@ def load_agent(path: str | Path) -> Agent:
 
 def _meta_path(path: Path) -> Path:
     """The meta.json of a run given by its folder or a model file in it (or in its
-    ``best``/``checkpoints``)."""
+    ``best``/``checkpoints``/``selected``)."""
     folder = path if path.is_dir() else path.parent
     meta_path = folder / META
-    if not meta_path.is_file() and folder.name in ("best", "checkpoints"):
+    if not meta_path.is_file() and folder.name in ("best", "checkpoints", "selected"):
         meta_path = folder.parent / META
     if not meta_path.is_file():
         raise FileNotFoundError(f"{meta_path}: the model's meta.json (written by descent train) is missing")
@@ -241,7 +241,7 @@ def _meta_path(path: Path) -> Path:
 
 def observation_kwargs(path: str | Path) -> dict[str, Any]:
     """The env options that shape a trained model's observations (:data:`OBSERVATION_FIELDS`:
-    its preview points, the speed preview, the heading scale), from its run's meta.json: an
+    its preview points, the speed and line previews, the heading scale), from its run's meta.json: an
     env built with them observes the road as the model was trained to. Empty where there is
     no run there (loading it then says what is missing)."""
     path = Path(path)

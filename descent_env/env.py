@@ -12,6 +12,7 @@ import numpy as np
 
 from descent_env import kernels
 from descent_env.envelope import Envelope
+from descent_env.line import min_curvature_line
 from descent_env.loads import Loads
 from descent_env.params import RiderBike, preset
 from descent_env.qss import qss_profile
@@ -21,6 +22,7 @@ from descent_env.road_synthetic import procedural_road
 from descent_env.roads import load_road
 
 OBS_BOUND = 10.0
+LINE_INSET_M = 0.5  # the line preview's line keeps this (plus lateral_margin_m) inside each edge
 _HERE = kernels.ROAD_COLUMNS
 
 
@@ -68,6 +70,8 @@ class EnvConfig:
     survey_seed: int = 0
     # a sixth preview channel: the centerline's quasi-steady speed limit (descent_env.qss)
     speed_preview: bool = False
+    # two more: the minimum-curvature line's offset and its quasi-steady speed (descent_env.line)
+    line_preview: bool = False
     # observation 1 is χ / this: π/2 maps the crash limit to about ±1, but the heading errors
     # that matter on a 3 m road (1-3°) then read ±0.01-0.03; 0.1 rad reads them ±0.2-0.5
     heading_scale_rad: float = math.pi / 2
@@ -90,8 +94,8 @@ class DescentEnv(gym.Env):
     are kept). NaN actions raise ``ValueError``.
 
     ## Observation Space
-    ``Box(-10, 10, (8 + 5 P,), float32)``, P preview points (``8 + 6 P`` with
-    ``speed_preview``):
+    ``Box(-10, 10, (8 + C P,), float32)``, P preview points of C channels (5; 6 with
+    ``speed_preview``; 2 more with ``line_preview``):
     0 lateral position 2n/(w_l + w_r) − (w_l − w_r)/(w_l + w_r) (−1 right edge, +1 left);
     1 heading error χ/``heading_scale_rad`` (default π/2); 2 speed v/20 m/s; 3-6 the
     envelope's reach about its interior point in m/s² / g: braking, accelerating, left,
@@ -100,7 +104,10 @@ class DescentEnv(gym.Env):
     the fastest quasi-steady speed along the map's centerline / 20 m/s
     (:func:`descent_env.qss.qss_profile`, the configured rider and ``gg_margin_mps2``:
     where the envelope lets one ride the centerline, braking in time for what lies ahead;
-    held at the finish). Clipped to ±10. Noisy road data: with
+    held at the finish); with ``line_preview`` then, at each d, the map's minimum-curvature
+    line (:func:`descent_env.line.min_curvature_line`, :data:`LINE_INSET_M` plus
+    ``lateral_margin_m`` inside the edges) as a lateral position scaled like entry 0, and
+    the quasi-steady speed along that line / 20 m/s. Clipped to ±10. Noisy road data: with
     ``survey_noise_m`` > 0 the preview is read from a GPS survey of the road
     (:func:`descent_env.road_survey.surveyed_road`, seeded by ``survey_seed``;
     ``env.map_road``) while the rider rides, and entries 0-7 describe, the true road;
@@ -175,7 +182,7 @@ class DescentEnv(gym.Env):
         self.envelope = self._base_envelope
         self._check(cfg)
         self.preview = np.asarray(cfg.preview_m, dtype=float)
-        n_obs = 8 + (6 if cfg.speed_preview else 5) * len(self.preview)
+        n_obs = 8 + preview_channels(cfg) * len(self.preview)
         self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (n_obs,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.max_steps = _step_cap(cfg, self.road.length_m)
@@ -288,14 +295,14 @@ class DescentEnv(gym.Env):
     def _observation(self) -> np.ndarray:
         return observe(self.road, self.envelope, self.config, self.preview, np.array([self._s]),
                        self._state[None, :], None, self.np_random, map_road=self.map_road,
-                       speed=self._speed_table())[0]  # fmt: skip
+                       extra=self._extra_table())[0]  # fmt: skip
 
-    def _speed_table(self) -> np.ndarray | None:
-        """The speed preview's table for the current map (None without a speed preview)."""
+    def _extra_table(self) -> np.ndarray | None:
+        """The table of the current map's speed and line channels (None without them)."""
         cfg = self.config
-        return (
-            speed_args(self.map_road, self._base_envelope, cfg.gg_margin_mps2) if cfg.speed_preview else None
-        )
+        if preview_channels(cfg) == 5:
+            return None
+        return _per_cell(extra_channels(self.map_road, self._base_envelope, cfg))
 
 
 class DescentVectorEnv(gym.vector.VectorEnv):
@@ -332,18 +339,18 @@ class DescentVectorEnv(gym.vector.VectorEnv):
             self._pool_roads = roads = roads + self.single._named_pool
             self.road, self._starts, self._ends = concatenate(roads, f"{len(roads)} pooled roads")
             self.map_road = self.road
-            self._speed = None
-            if cfg.speed_preview:  # each road's own profile, on its stretch of the joined grid
-                joined, speeds = self.road.s_m, []
+            self._extra = None
+            if preview_channels(cfg) > 5:  # each road's own channels, on its stretch of the joined grid
+                joined, parts = self.road.s_m, []
                 for r, a, b in zip(roads, self._starts, self._ends, strict=True):
                     local = joined[np.searchsorted(joined, a - 1e-9) : np.searchsorted(joined, b + 1e-9)] - a
-                    v = qss_speed(r, self.single._base_envelope, cfg.gg_margin_mps2)
-                    speeds.append(np.interp(r.s_m[0] + local, r.s_m, v))
-                self._speed = _per_cell(np.concatenate(speeds))
+                    values = extra_channels(r, self.single._base_envelope, cfg)
+                    parts.append(np.column_stack([np.interp(r.s_m[0] + local, r.s_m, c) for c in values.T]))
+                self._extra = _per_cell(np.concatenate(parts))
         else:
             self.road, self.map_road = self.single.road, self.single.map_road
             self._starts, self._ends = np.zeros(1), np.array([self.road.length_m])
-            self._speed = self.single._speed_table()
+            self._extra = self.single._extra_table()
         self.single_observation_space = self.single.observation_space
         self.single_action_space = self.single.action_space
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
@@ -412,7 +419,7 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         rng = self._rngs[0] if self.config.preview_noise > 0 else None
         pool = (self._start, self._end) if self.config.procedural else (None, None)
         return observe(self.road, self.envelope, self.config, self.single.preview, self._s, self._y, mu, rng,
-                       *pool, map_road=self.map_road, speed=self._speed)  # fmt: skip
+                       *pool, map_road=self.map_road, extra=self._extra)  # fmt: skip
 
 
 def _step_cap(cfg: EnvConfig, length_m: float) -> int:
@@ -483,17 +490,34 @@ def qss_speed(road: Road, envelope: Envelope, margin_mps2: float = 0.0) -> np.nd
     return cache[key]
 
 
-def speed_args(road: Road, envelope: Envelope, margin_mps2: float) -> np.ndarray:
-    """:func:`qss_speed` as the observation kernel reads it (per cell: value, slope)."""
-    cache = road.__dict__.setdefault("_speed_args", {})
-    key = (envelope.rider, margin_mps2)
+def preview_channels(cfg: EnvConfig) -> int:
+    """Channels per preview point: 5 of the road, + the speed and the line channels."""
+    return 5 + int(cfg.speed_preview) + 2 * int(cfg.line_preview)
+
+
+def extra_channels(road: Road, envelope: Envelope, cfg: EnvConfig) -> np.ndarray:
+    """The preview channels beyond the road's five at ``road``'s nodes, scaled as observed
+    (nodes, C − 5): the centerline's quasi-steady speed / 20 m/s (``speed_preview``), the
+    minimum-curvature line's lateral position (as entry 0) and its quasi-steady speed / 20
+    m/s (``line_preview``); cached per road, rider and margins."""
+    cache = road.__dict__.setdefault("_extra_channels", {})
+    inset = LINE_INSET_M + cfg.lateral_margin_m
+    key = (envelope.rider, cfg.gg_margin_mps2, inset, cfg.speed_preview, cfg.line_preview)
     if key not in cache:
-        cache[key] = _per_cell(qss_speed(road, envelope, margin_mps2))
+        columns = [qss_speed(road, envelope, cfg.gg_margin_mps2) / 20.0] if cfg.speed_preview else []
+        if cfg.line_preview:
+            n = min_curvature_line(road, inset)
+            wl, wr = road.width_left_m, road.width_right_m
+            v = qss_profile(road, envelope, n_m=n, margin_mps2=cfg.gg_margin_mps2).v_mps
+            columns += [(2 * n - (wl - wr)) / (wl + wr), v / 20.0]
+        cache[key] = np.column_stack(columns) if columns else np.zeros((road.n_points, 0))
     return cache[key]
 
 
 def _per_cell(values: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(np.column_stack([values[:-1], np.diff(values)]))
+    """Node values (nodes, C) as the observation kernel reads them (cells, 2 C): each
+    cell's values, then their slopes."""
+    return np.ascontiguousarray(np.hstack([values[:-1], np.diff(values, axis=0)]))
 
 
 def _config_args(cfg: EnvConfig) -> np.ndarray:
@@ -534,12 +558,12 @@ def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np
 def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray, s: np.ndarray, y: np.ndarray,
             mu: np.ndarray | None, rng: np.random.Generator | None, start_m: np.ndarray | None = None,
             end_m: np.ndarray | None = None, map_road: Road | None = None,
-            speed: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
-    """Observations (N, 8 + 5 P) of N riders (see the env card); ``start_m``/``end_m``:
+            extra: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """Observations (N, 8 + C P) of N riders (see the env card); ``start_m``/``end_m``:
     each rider's start and finish (default the road's ends) for the progress entry, and
     the preview held at the finish; ``map_road``: the road the preview is read from (a
-    survey of ``road`` on its grid; default ``road`` itself); ``speed``: the speed
-    preview's per-cell table on that grid (:func:`speed_args`; None: no speed channel)."""
+    survey of ``road`` on its grid; default ``road`` itself); ``extra``: the speed and
+    line channels' per-cell table on that grid (:func:`extra_channels`; None: none)."""
     n = len(s)
     table, geom = _road_args(road)
     ptable = table if map_road is None or map_road is road else _road_args(map_road)[0]
@@ -554,9 +578,9 @@ def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray,
     s, y = np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(y, dtype=float)
     mu, clamp = _mu_of(envelope, mu, n), end_m is not None
     return kernels.observe_many(s, y, mu, start, end, clamp, preview, table, ptable,
-                                _NO_SPEED if speed is None else speed, geom, coef, grid, par,
+                                _NO_EXTRA if extra is None else extra, geom, coef, grid, par,
                                 cfg.gg_margin_mps2, noise, OBS_BOUND, cfg.heading_scale_rad)  # fmt: skip
 
 
 _NO_NOISE = np.zeros((0, 0))
-_NO_SPEED = np.zeros((0, 2))
+_NO_EXTRA = np.zeros((0, 2))

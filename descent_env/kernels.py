@@ -267,15 +267,16 @@ def advance_many(s, y, actions, mu, end, table, geom, coef, mu_grid, par, cfg):
 
 
 @njit(cache=True, error_model="numpy")
-def observe_many(s, y, mu, start, end, clamp, preview, table, ptable, speed, geom, coef, mu_grid, par, margin,
+def observe_many(s, y, mu, start, end, clamp, preview, table, ptable, extra, geom, coef, mu_grid, par, margin,
                  noise, bound, heading_scale):  # fmt: skip
     """Observations (N, 8 + C P) of N riders, float32 (see the env card); the preview read
     from ``ptable`` (the road as the rider's map has it, on the same grid) and, when
-    ``speed`` (per cell: value, slope) has rows, a sixth channel of its speed / 20 m/s
-    (C = 6, else 5); noise (N, 5 P) added to the road channels when noise has rows;
+    ``extra`` (per cell: E values, then their slopes) has rows, E channels more, read as
+    they are (C = 5 + E); noise (N, 5 P) added to the road channels when noise has rows;
     NaN → 0, then clipped to ±bound."""
     n_riders, n_prev = s.size, preview.size
-    n_obs = 8 + (6 if speed.shape[0] > 0 else 5) * n_prev
+    n_extra = extra.shape[1] // 2 if extra.shape[0] > 0 else 0
+    n_obs = 8 + (5 + n_extra) * n_prev
     out = np.empty((n_riders, n_obs), dtype=np.float32)
     obs = np.empty(n_obs)
     for r in range(n_riders):
@@ -296,8 +297,8 @@ def observe_many(s, y, mu, start, end, clamp, preview, table, ptable, speed, geo
             i, w = _cell(at, geom)
             for q in range(5):
                 obs[8 + q * n_prev + p] = _at(ptable, i, w, PREVIEW_COLUMNS[q]) * PREVIEW_SCALE[q]
-            if speed.shape[0] > 0:
-                obs[8 + 5 * n_prev + p] = _at(speed, i, w, 0) / 20.0
+            for e in range(n_extra):
+                obs[8 + (5 + e) * n_prev + p] = _at(extra, i, w, e)
         if noise.shape[0] > 0:
             obs[8 : 8 + 5 * n_prev] += noise[r]
         for k in range(obs.size):

@@ -52,7 +52,13 @@ def test_pooled_procedural_riders_match_the_scalar_env_on_their_roads() -> None:
     """Riders batched on a pool of procedural roads: each rider draws the road a scalar env
     with the same pool and seed draws, and rides it the same (the pool's joined road is
     resampled on a 1 m grid: agreement to the interpolation, not bit for bit)."""
-    kw = {"procedural": True, "procedural_pool": 5, "procedural_length_m": 600.0, "speed_preview": True}
+    kw = {
+        "procedural": True,
+        "procedural_pool": 5,
+        "procedural_length_m": 600.0,
+        "speed_preview": True,
+        "line_preview": True,
+    }
     vec = make_vec_env(2, seed=3, **kw)
     assert isinstance(vec, DescentSB3VecEnv)
     core = vec.core

@@ -364,3 +364,33 @@ def test_a_procedural_pool_reuses_its_seeded_roads() -> None:
         env.reset(seed=k)
         lengths.add(round(env.road.length_m, 6))
     assert 1 < len(lengths) <= 3  # draws among the pool's three roads
+
+
+def test_line_preview_is_the_maps_minimum_curvature_line_and_its_speed(envelopes) -> None:
+    from descent_env.line import min_curvature_line
+    from descent_env.qss import qss_profile
+
+    preview = (0.0, 10.0, 40.0, 150.0)
+    p = len(preview)
+    both = {"line_preview": True, "speed_preview": True, "preview_m": preview, "random_start": True}
+    tasks = ({"road": "redebus", "lateral_margin_m": 0.3}, {"road": "l218-like", "survey_noise_m": 2.0})
+    for kwargs in tasks:
+        env = make(**both, **kwargs).unwrapped
+        obs, info = env.reset(seed=4)
+        assert obs.shape == (8 + 8 * p,)
+        speed_only = make(speed_preview=True, preview_m=preview, random_start=True, **kwargs).reset(seed=4)[0]
+        assert np.array_equal(obs[: 8 + 6 * p], speed_only)
+        # the map's line, 0.5 m plus the lateral margin inside its edges, and the speed on it
+        road = env.map_road
+        n = min_curvature_line(road, 0.5 + env.config.lateral_margin_m)
+        at = np.minimum(info["s_m"] + np.array(preview), env.road.length_m)
+        wl, wr = road.interp(at, "width_left_m"), road.interp(at, "width_right_m")
+        position = (2 * np.interp(at, road.s_m, n) - (wl - wr)) / (wl + wr)
+        np.testing.assert_allclose(obs[8 + 6 * p : 8 + 7 * p], position, atol=1e-5)
+        assert np.abs(position).max() <= 1 - 2 * (0.5 + env.config.lateral_margin_m) / (wl + wr).max() + 1e-6
+        v = qss_profile(road, env.envelope, n_m=n).v_mps
+        np.testing.assert_allclose(obs[8 + 7 * p :], np.interp(at, road.s_m, v) / 20, atol=1e-5)
+    # riding the line is faster than riding the centerline: on redebus's hairpin (50 m on)
+    env = make(road="redebus", line_preview=True, speed_preview=True, preview_m=(50.0,)).unwrapped
+    centre_v, _, line_v = env.reset(seed=0)[0][-3:] * np.array([20.0, 1.0, 20.0])
+    assert line_v > centre_v

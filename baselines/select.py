@@ -1,0 +1,103 @@
+"""Checkpoint selection: every model a run saved (its checkpoints and its final model)
+ridden deterministically on evaluation tasks; the one with the highest total return is
+copied to ``RUN/selected/model.zip`` beside ``RUN/selected/selection.json``.
+
+A PPO policy's deterministic ride can flip between a finish and a crash from one
+checkpoint to the next (docs/BASELINES.md), so the final model is a lottery ticket; this is
+the EvalCallback's best-model rule applied after training, on tasks of the user's choice
+(the training road itself, held-out procedural roads), with every evaluation kept.
+
+Tasks are env options (as :class:`~descent_env.env.EnvConfig` fields) with a number of
+episodes and a seed; the return of an episode is minus its time (crash and stall penalties
+included), so the total over tasks ranks finishing first and speed second.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+from typing import Any
+
+from baselines.executor import LocalExecutor
+from baselines.train import META, env_kwargs_from_json, env_kwargs_to_json
+
+_TASK_FIELDS = ("env_kwargs", "episodes", "seed", "finish_rate", "mean_time_s", "mean_return")
+HELD_OUT_SEED = 30_000  # seeds of held-out procedural episodes (the training pool uses 0..K-1)
+
+
+def run_models(run: str | Path) -> list[tuple[int, Path]]:
+    """(training steps, model file) of each checkpoint of ``run`` and its final model,
+    in step order."""
+    run = Path(run)
+    meta_path = run / META
+    if not meta_path.is_file():
+        raise FileNotFoundError(f"{meta_path}: not a run folder of descent train")
+    models = [
+        (int(m.group(1)), p)
+        for p in (run / "checkpoints").glob("model_*_steps.zip")
+        if (m := re.fullmatch(r"model_(\d+)_steps\.zip", p.name))
+    ]
+    if (run / "model.zip").is_file():
+        models.append((int(json.loads(meta_path.read_text())["timesteps"]), run / "model.zip"))
+    if not models:
+        raise FileNotFoundError(f"{run}: no checkpoints/model_*_steps.zip and no model.zip")
+    return sorted(models)
+
+
+def _task_options(run: str | Path) -> dict[str, Any]:
+    """The env options of ``run``'s training that define its task (rider, margins, step,
+    start, procedural ranges, ...), without the choice of road and the randomisation."""
+    trained = env_kwargs_from_json(json.loads((Path(run) / META).read_text())["env_kwargs"])
+    drop = {"road", "procedural", "procedural_pool", "road_pool", "random_start", "mu_range"}
+    return {k: v for k, v in trained.items() if k not in drop}
+
+
+def road_task(run: str | Path, road: str) -> dict:
+    """The named ``road`` ridden once from its start, by ``run``'s rider and options."""
+    kw = _task_options(run) | {"road": road, "random_start": False}
+    return {"env_kwargs": env_kwargs_to_json(kw), "episodes": 1, "seed": 0}
+
+
+def procedural_task(run: str | Path, episodes: int, seed: int = HELD_OUT_SEED) -> dict:
+    """``episodes`` fresh procedural roads of the distribution ``run`` trained on (its
+    ranges; none of its pool's roads), each from its start."""
+    kw = _task_options(run) | {"procedural": True, "random_start": False}
+    return {"env_kwargs": env_kwargs_to_json(kw), "episodes": int(episodes), "seed": int(seed)}
+
+
+def select_checkpoint(run: str | Path, tasks: list[dict], executor=None) -> dict:
+    """Ride every model of ``run`` on ``tasks``; copy the best (highest total return; the
+    later model on a tie) to ``run/selected``. Returns the selection (also written as
+    ``selection.json``): per model its steps, total return, finishes and per-task results."""
+    from baselines.studies import rollout_task
+
+    if not tasks:
+        raise ValueError("select_checkpoint: no evaluation tasks given")
+    executor = executor or LocalExecutor()
+    models = run_models(run)
+    jobs = [{**t, "controller": f"sb3:{path}"} for _, path in models for t in tasks]
+    results = executor.map(rollout_task, jobs)
+    rows = []
+    for i, (steps, path) in enumerate(models):
+        mine = results[i * len(tasks) : (i + 1) * len(tasks)]
+        if errors := [r["error"] for r in mine if "error" in r]:
+            raise RuntimeError(f"{path}: evaluation failed: {errors[0]}")
+        rows.append(
+            {
+                "steps": steps,
+                "model": str(path),
+                "total_return": sum(r["mean_return"] * r["episodes"] for r in mine),
+                "finished": sum(round(r["finish_rate"] * r["episodes"]) for r in mine),
+                "episodes": sum(r["episodes"] for r in mine),
+                "tasks": [{k: r[k] for k in _TASK_FIELDS} for r in mine],
+            }
+        )
+    best = max(rows, key=lambda r: (r["total_return"], r["steps"]))
+    folder = Path(run) / "selected"
+    folder.mkdir(exist_ok=True)
+    shutil.copyfile(best["model"], folder / "model.zip")
+    selection = {"selected": {k: v for k, v in best.items() if k != "tasks"}, "models": rows}
+    (folder / "selection.json").write_text(json.dumps(selection, indent=2))
+    return selection
