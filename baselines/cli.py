@@ -71,7 +71,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument(
         "--controller",
         required=True,
-        help="heuristic | ocp[:SOL.npz] | ocp-open[:SOL.npz] | ocp-resolve | sb3:MODEL",
+        help="heuristic | line[:DELTA] | ocp[:SOL.npz] | ocp-open[:SOL.npz] | ocp-resolve | sb3:MODEL",
     )
     r.add_argument("--episodes", type=int, default=1)
     r.add_argument("--seed", type=int, default=0)

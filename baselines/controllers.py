@@ -5,6 +5,9 @@ Specs for :func:`make_controller` (and the CLI's ``--controller``):
 
 - ``heuristic``: follow the centerline at a cautious curvature speed
   (:class:`~descent_env.heuristic.CenterlineController`);
+- ``line`` / ``line:DELTA``: the map's minimum-curvature line at its quasi-steady speed,
+  with a g-g margin of DELTA m/s² (default 0.3), replayed with feedback
+  (:class:`~descent_env.heuristic.LineController`): a planner without optimal control;
 - ``ocp``: the OCP solved for the env's nominal rider and start, replayed with light
   feedback on n and v (:class:`~descent_env.replay.ReplayController`). The bare optimum
   rides on the road's and the envelope's edges, leaving the feedback no room, so this
@@ -24,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from descent_env.env import DescentEnv
-from descent_env.heuristic import CenterlineController
+from descent_env.heuristic import CenterlineController, LineController
 from descent_env.params import RiderBike
 from descent_env.replay import ReplayController
 
@@ -90,11 +93,16 @@ class Resolve(Replay):
 
 
 class Heuristic:
+    """The centerline controller, planned anew on each new map (procedural roads)."""
+
     def __init__(self, env: DescentEnv) -> None:
+        self.env = env
         self._inner = CenterlineController(env)
+        self._road = env.map_road
 
     def reset(self) -> None:
-        pass
+        if self.env.map_road is not self._road:
+            self._inner, self._road = CenterlineController(self.env), self.env.map_road
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return self._inner(obs)
@@ -132,6 +140,12 @@ def make_controller(spec: str, env: DescentEnv):
     kind, _, arg = spec.partition(":")
     if kind == "heuristic" and not arg:
         return Heuristic(env)
+    if kind == "line":
+        try:
+            margin = float(arg) if arg else 0.3
+        except ValueError:
+            raise ValueError(f"controller {spec!r}: the line's g-g margin must be a number (m/s²)") from None
+        return LineController(env, margin)
     if kind in ("ocp", "ocp-open"):
         from ocp.solution import Solution
 
@@ -149,6 +163,6 @@ def make_controller(spec: str, env: DescentEnv):
     if kind == "sb3" and arg:
         return Policy(env, arg)
     raise ValueError(
-        f"unknown controller {spec!r}; use heuristic, ocp[:SOL.npz], ocp-open[:SOL.npz], "
+        f"unknown controller {spec!r}; use heuristic, line[:DELTA], ocp[:SOL.npz], ocp-open[:SOL.npz], "
         "ocp-resolve or sb3:MODEL"
     )

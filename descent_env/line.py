@@ -22,7 +22,8 @@ _CENTRE_WEIGHT_PM4 = 1e-6
 
 def min_curvature_line(road: Road, inset_m: float) -> np.ndarray:
     """n (m, left positive) at ``road.s_m`` of the minimum-curvature line staying ``inset_m``
-    inside each edge (where the road is narrower than 2 × inset: on the centerline).
+    inside each edge (where the road is narrower than 2 × inset: on the centerline), along
+    the road at both ends (n' = 0: not aimed across the road at the finish).
     Raises RuntimeError when IPOPT does not solve it."""
     import casadi as ca
     import scipy.sparse as sp
@@ -40,11 +41,12 @@ def min_curvature_line(road: Road, inset_m: float) -> np.ndarray:
     lo = np.minimum(inset_m - road.width_right_m, 0.0)
     h = ca.DM(ca.Sparsity(k, k, hessian.indptr.tolist(), hessian.indices.tolist()), hessian.data)
     n = ca.MX.sym("n", k)
+    ends = ca.vertcat(n[1] - n[0], n[k - 1] - n[k - 2])  # along the road at both ends (χ = 0)
     solver = ca.nlpsol(
-        "line", "ipopt", {"x": n, "f": 0.5 * ca.bilin(h, n, n) + ca.dot(ca.DM(gradient), n)},
+        "line", "ipopt", {"x": n, "f": 0.5 * ca.bilin(h, n, n) + ca.dot(ca.DM(gradient), n), "g": ends},
         {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-10}},
     )  # fmt: skip
-    result = solver(x0=0.0, lbx=lo, ubx=hi)
+    result = solver(x0=0.0, lbx=lo, ubx=hi, lbg=0.0, ubg=0.0)
     status = solver.stats()["return_status"]
     if not solver.stats()["success"]:
         raise RuntimeError(f"min_curvature_line on {road.name}: IPOPT did not converge ({status})")

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from baselines.compare import compare
@@ -14,6 +15,7 @@ from baselines.executor import LocalExecutor
 from baselines.rollout import rollout, summarise
 from baselines.studies import margins_study, robustness_study, rollout_task
 from descent_env.env import DescentEnv
+from descent_env.heuristic import CenterlineController
 
 
 def test_compare_rows_against_the_optimum(tmp_path) -> None:
@@ -27,6 +29,36 @@ def test_compare_rows_against_the_optimum(tmp_path) -> None:
     assert heuristic["gap_pct"] == pytest.approx(100 * (heuristic["time_s"] / best - 1), abs=0.01)
     assert json.loads((tmp_path / "compare.json").read_text())["rows"][0]["controller"] == "OCP optimum"
     assert (tmp_path / "speed.png").exists() and (tmp_path / "compare.csv").exists()
+
+
+def test_the_line_controller_rides_its_plan_and_never_beats_the_optimum() -> None:
+    """The minimum-curvature line at its quasi-steady speed is a feasible ride, so its plan
+    is no faster than the OCP's optimum (an independent method); the feedback tracks it."""
+    for road in ("redebus", "l218-like"):
+        env = DescentEnv(road=road)
+        controller = make_controller("line", env)
+        (row,) = rollout(env, controller, 1, seed=0)
+        best = solve_for_env(env).time_s
+        assert row["finished"] and best <= controller.plan.time_s
+        assert row["time_s"] == pytest.approx(controller.plan.time_s, rel=0.02)
+    slower = make_controller("line:1.0", env)  # a wider g-g margin costs time
+    assert slower.plan.time_s > controller.plan.time_s
+    with pytest.raises(ValueError, match="margin must be a number"):
+        make_controller("line:fast", env)
+
+
+def test_planners_plan_on_each_new_procedural_road() -> None:
+    env = DescentEnv(procedural=True, procedural_length_m=400.0)
+    planners = [make_controller(spec, env) for spec in ("heuristic", "line")]
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        for p in planners:
+            p.reset()
+        heuristic, line = planners
+        fresh = make_controller("line", env).plan.v_mps  # planned from scratch on this road
+        assert len(heuristic._inner.v_target) == env.map_road.n_points
+        np.testing.assert_array_equal(heuristic._inner.v_target, CenterlineController(env).v_target)
+        np.testing.assert_array_equal(line.plan.v_mps, fresh)
 
 
 def test_rollout_reports_the_episode_and_its_end() -> None:
