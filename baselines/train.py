@@ -24,8 +24,9 @@ from baselines.vec_env import make_vec_env
 from descent_env.params import RiderBike
 
 META = "meta.json"
-#: the EnvConfig fields that lay out an agent's observations (recorded in its meta.json)
-OBSERVATION_FIELDS = ("preview_m", "speed_preview", "line_preview", "heading_scale_rad")
+#: the EnvConfig fields that lay out what an agent observes and what its actions mean
+#: (recorded in its meta.json): an env must match its training in these
+LAYOUT_FIELDS = ("preview_m", "speed_preview", "line_preview", "heading_scale_rad", "residual_line_scale")
 
 
 def _algo_class(name: str):
@@ -187,7 +188,7 @@ class Agent:
         from descent_env.env import EnvConfig
 
         trained = self.meta["env_kwargs"]
-        for name in OBSERVATION_FIELDS:  # the same size can still mean other values
+        for name in LAYOUT_FIELDS:  # the same size can still mean other values
             want = trained.get(name, getattr(EnvConfig(), name))
             have = getattr(env.config, name)
             if not np.array_equal(np.asarray(want, dtype=float), np.asarray(have, dtype=float)):
@@ -240,19 +241,18 @@ def _meta_path(path: Path) -> Path:
 
 
 def observation_kwargs(path: str | Path) -> dict[str, Any]:
-    """The env options that shape a trained model's observations (:data:`OBSERVATION_FIELDS`:
-    its preview points, the speed and line previews, the heading scale), from its run's meta.json: an
-    env built with them observes the road as the model was trained to. Empty where there is
-    no run there (loading it then says what is missing)."""
+    """The env options that shape a trained model's observations and actions
+    (:data:`LAYOUT_FIELDS`: its preview points, the speed and line previews, the heading
+    scale, the residual), from its run's meta.json: an env built with them observes the road
+    and acts as the model was trained to. Empty where there is no run there (loading it then
+    says what is missing)."""
     path = Path(path)
     try:
         meta = json.loads(_meta_path(path).read_text())
     except FileNotFoundError:
         return {}
     return {
-        k: tuple(v) if isinstance(v, list) else v
-        for k, v in meta["env_kwargs"].items()
-        if k in OBSERVATION_FIELDS
+        k: tuple(v) if isinstance(v, list) else v for k, v in meta["env_kwargs"].items() if k in LAYOUT_FIELDS
     }
 
 

@@ -15,14 +15,16 @@ from descent_env.envelope import Envelope
 from descent_env.line import min_curvature_line
 from descent_env.loads import Loads
 from descent_env.params import RiderBike, preset
-from descent_env.qss import qss_profile
+from descent_env.qss import QssProfile, qss_profile
 from descent_env.road import Road
 from descent_env.road_survey import surveyed_road
 from descent_env.road_synthetic import procedural_road
 from descent_env.roads import load_road
+from descent_env.tracking import plan_columns, tracking_accel
 
 OBS_BOUND = 10.0
 LINE_INSET_M = 0.5  # the line preview's line keeps this (plus lateral_margin_m) inside each edge
+LINE_MARGIN_MPS2 = 0.3  # the line controller's g-g margin on top of gg_margin_mps2
 _HERE = kernels.ROAD_COLUMNS
 
 
@@ -72,6 +74,10 @@ class EnvConfig:
     speed_preview: bool = False
     # two more: the minimum-curvature line's offset and its quasi-steady speed (descent_env.line)
     line_preview: bool = False
+    # > 0: residual RL over a planner. The action corrects the line controller's (heuristic.
+    # LineController, planned on the map): applied = the line's + this × action, in the
+    # action scales' units (before the envelope clips)
+    residual_line_scale: float = 0.0
     # observation 1 is χ / this: π/2 maps the crash limit to about ±1, but the heading errors
     # that matter on a 3 m road (1-3°) then read ±0.01-0.03; 0.1 rad reads them ±0.2-0.5
     heading_scale_rad: float = math.pi / 2
@@ -91,7 +97,11 @@ class DescentEnv(gym.Env):
     ``Box(-1, 1, (2,), float32)``: (a_x, a_y) as fractions of ``ax_scale_mps2`` and
     ``ay_scale_mps2`` (forward and left positive). The request is clipped onto the local
     envelope (``Envelope.clip``: along the ray to its interior point; feasible requests
-    are kept). NaN actions raise ``ValueError``.
+    are kept). NaN actions raise ``ValueError``. With ``residual_line_scale`` = c > 0 the
+    action corrects a planner's (residual RL): the request is the line controller's
+    (:class:`~descent_env.heuristic.LineController`, its plan :func:`line_plan` on the map,
+    tracked by :func:`~descent_env.tracking.tracking_accel`) plus c × the action, in the
+    same units, clipped to ±1 of the scales; a zero action rides as the line controller.
 
     ## Observation Space
     ``Box(-10, 10, (8 + C P,), float32)``, P preview points of C channels (5; 6 with
@@ -254,6 +264,9 @@ class DescentEnv(gym.Env):
         a = np.asarray(action, dtype=float).reshape(1, 2)
         if not np.isfinite(a).all():
             raise ValueError(f"DescentEnv.step: action must be finite, got {a.ravel().tolist()}")
+        if self.config.residual_line_scale > 0:
+            s_grid, plan = line_plan(self.map_road, self._base_envelope, self.config)[1:]
+            a = _with_base(a, s_grid, plan, np.array([self._s]), self._state[None, :], self.config)
         out = advance(
             self.road, self.envelope, self.config, np.array([self._s]), self._state[None, :], a, None
         )
@@ -304,6 +317,12 @@ class DescentEnv(gym.Env):
             return None
         return _per_cell(extra_channels(self.map_road, self._base_envelope, cfg))
 
+    def _plan_table(self) -> np.ndarray | None:
+        """The line controller's plan on the current map (None without the residual)."""
+        if not self.config.residual_line_scale > 0:
+            return None
+        return line_plan(self.map_road, self._base_envelope, self.config)[2]
+
 
 class DescentVectorEnv(gym.vector.VectorEnv):
     """N riders stepped together: the same array core as :class:`DescentEnv` (``advance``,
@@ -339,18 +358,17 @@ class DescentVectorEnv(gym.vector.VectorEnv):
             self._pool_roads = roads = roads + self.single._named_pool
             self.road, self._starts, self._ends = concatenate(roads, f"{len(roads)} pooled roads")
             self.map_road = self.road
-            self._extra = None
-            if preview_channels(cfg) > 5:  # each road's own channels, on its stretch of the joined grid
-                joined, parts = self.road.s_m, []
-                for r, a, b in zip(roads, self._starts, self._ends, strict=True):
-                    local = joined[np.searchsorted(joined, a - 1e-9) : np.searchsorted(joined, b + 1e-9)] - a
-                    values = extra_channels(r, self.single._base_envelope, cfg)
-                    parts.append(np.column_stack([np.interp(r.s_m[0] + local, r.s_m, c) for c in values.T]))
-                self._extra = _per_cell(np.concatenate(parts))
+            base = self.single._base_envelope
+            self._extra = (  # each road's own channels and plan, on its stretch of the joined grid
+                _per_cell(self._joined(roads, lambda r: extra_channels(r, base, cfg)))
+                if preview_channels(cfg) > 5 else None
+            )  # fmt: skip
+            plan = (lambda r: line_plan(r, base, cfg)[2]) if cfg.residual_line_scale > 0 else None
+            self._plan = self._joined(roads, plan) if plan else None
         else:
             self.road, self.map_road = self.single.road, self.single.map_road
             self._starts, self._ends = np.zeros(1), np.array([self.road.length_m])
-            self._extra = self.single._extra_table()
+            self._extra, self._plan = self.single._extra_table(), self.single._plan_table()
         self.single_observation_space = self.single.observation_space
         self.single_action_space = self.single.action_space
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
@@ -363,6 +381,14 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         self._max_steps = np.full(n, self.single.max_steps)
         self._steps = np.zeros(n, dtype=int)
         self._done = np.zeros(n, dtype=bool)
+
+    def _joined(self, roads: list[Road], values) -> np.ndarray:
+        """``values(road)`` (nodes, C) of each pool road, on its stretch of the joined grid."""
+        joined, parts = self.road.s_m, []
+        for r, a, b in zip(roads, self._starts, self._ends, strict=True):
+            local = joined[np.searchsorted(joined, a - 1e-9) : np.searchsorted(joined, b + 1e-9)] - a
+            parts.append(np.column_stack([np.interp(r.s_m[0] + local, r.s_m, c) for c in values(r).T]))
+        return np.concatenate(parts)
 
     def _reset_one(self, i: int) -> None:
         cfg, rng = self.config, self._rngs[i]
@@ -411,7 +437,10 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         return self._obs(), reward, terminated, truncated, info
 
     def _advance(self, actions: np.ndarray) -> dict[str, np.ndarray]:
-        """One step of every rider (the core's ``advance``), each to its own finish line."""
+        """One step of every rider (the core's ``advance``), each to its own finish line; the
+        residual env's actions on top of the line controller's."""
+        if self._plan is not None:
+            actions = _with_base(actions, self.road.s_m, self._plan, self._s, self._y, self.config)
         return advance(self.road, self.envelope, self.config, self._s, self._y, actions, self._mu, self._end)
 
     def _obs(self) -> np.ndarray:
@@ -490,6 +519,40 @@ def qss_speed(road: Road, envelope: Envelope, margin_mps2: float = 0.0) -> np.nd
     return cache[key]
 
 
+def road_line(road: Road, inset_m: float) -> np.ndarray:
+    """:func:`~descent_env.line.min_curvature_line` of ``road``, cached per inset."""
+    cache = road.__dict__.setdefault("_line", {})
+    if inset_m not in cache:
+        cache[inset_m] = min_curvature_line(road, inset_m)
+    return cache[inset_m]
+
+
+def line_plan(
+    road: Road, envelope: Envelope, cfg: EnvConfig, margin_mps2: float = LINE_MARGIN_MPS2
+) -> tuple[QssProfile, np.ndarray, np.ndarray]:
+    """The line controller's plan on ``road``: the minimum-curvature line (inset
+    :data:`LINE_INSET_M` + ``lateral_margin_m``) at its quasi-steady speed from ``v0_mps``
+    with ``gg_margin_mps2`` + ``margin_mps2``; (profile, its grid, its
+    :func:`~descent_env.tracking.plan_columns`), cached per road, rider and options."""
+    cache = road.__dict__.setdefault("_line_plan", {})
+    inset, margin = LINE_INSET_M + cfg.lateral_margin_m, cfg.gg_margin_mps2 + margin_mps2
+    key = (envelope.rider, inset, margin, cfg.v0_mps)
+    if key not in cache:
+        profile = qss_profile(
+            road, envelope, n_m=road_line(road, inset), v0_mps=cfg.v0_mps, margin_mps2=margin
+        )
+        cache[key] = (profile, profile.s_m, plan_columns(profile))
+    return cache[key]
+
+
+def _with_base(a: np.ndarray, s_grid: np.ndarray, plan: np.ndarray, s: np.ndarray, y: np.ndarray,
+               cfg: EnvConfig) -> np.ndarray:  # fmt: skip
+    """The residual env's action: the line controller's (as a share of the action scales),
+    plus ``residual_line_scale`` × the agent's."""
+    base = tracking_accel(s_grid, plan, s + 0.5 * cfg.ds_m, y) / [cfg.ax_scale_mps2, cfg.ay_scale_mps2]
+    return base + cfg.residual_line_scale * a
+
+
 def preview_channels(cfg: EnvConfig) -> int:
     """Channels per preview point: 5 of the road, + the speed and the line channels."""
     return 5 + int(cfg.speed_preview) + 2 * int(cfg.line_preview)
@@ -506,7 +569,7 @@ def extra_channels(road: Road, envelope: Envelope, cfg: EnvConfig) -> np.ndarray
     if key not in cache:
         columns = [qss_speed(road, envelope, cfg.gg_margin_mps2) / 20.0] if cfg.speed_preview else []
         if cfg.line_preview:
-            n = min_curvature_line(road, inset)
+            n = road_line(road, inset)
             wl, wr = road.width_left_m, road.width_right_m
             v = qss_profile(road, envelope, n_m=n, margin_mps2=cfg.gg_margin_mps2).v_mps
             columns += [(2 * n - (wl - wr)) / (wl + wr), v / 20.0]

@@ -5,10 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from descent_env.env import LINE_INSET_M, DescentEnv, road_loads
-from descent_env.line import min_curvature_line
+from descent_env.env import LINE_MARGIN_MPS2, DescentEnv, line_plan, road_loads
 from descent_env.params import GRAVITY_MPS2
-from descent_env.qss import qss_profile
 from descent_env.replay import ReplayController
 
 
@@ -64,12 +62,13 @@ class LineController:
     """The map's minimum-curvature line (:func:`~descent_env.line.min_curvature_line`,
     :data:`~descent_env.env.LINE_INSET_M` plus the env's lateral margin inside the edges)
     at its quasi-steady speed from the env's start speed, with the env's g-g margin plus
-    ``margin_mps2`` (:func:`~descent_env.qss.qss_profile`), replayed with the replay's
+    ``margin_mps2`` (:func:`~descent_env.env.line_plan`), replayed with the replay's
     feedback (:class:`~descent_env.replay.ReplayController`): what a rider who reads the
     road and rides each bend at the limit of a steady turn does, without optimising the
-    dynamics. Planned for the configured rider on each new map (procedural roads)."""
+    dynamics (the base of the residual env, ``EnvConfig.residual_line_scale``). Planned for
+    the configured rider on each new map (procedural roads)."""
 
-    def __init__(self, env: DescentEnv, margin_mps2: float = 0.3) -> None:
+    def __init__(self, env: DescentEnv, margin_mps2: float = LINE_MARGIN_MPS2) -> None:
         if margin_mps2 < 0:
             raise ValueError(f"LineController: margin_mps2 must be >= 0, got {margin_mps2}")
         self.env, self.margin_mps2 = env, margin_mps2
@@ -77,14 +76,11 @@ class LineController:
         self.reset()
 
     def reset(self) -> None:
-        env, cfg = self.env, self.env.config
-        if env.map_road is self._road:
-            return
-        self._road = road = env.map_road
-        n = min_curvature_line(road, LINE_INSET_M + cfg.lateral_margin_m)
-        self.plan = qss_profile(road, env._base_envelope, n_m=n, v0_mps=cfg.v0_mps,
-                                margin_mps2=cfg.gg_margin_mps2 + self.margin_mps2)  # fmt: skip
-        self._inner = ReplayController(env, self.plan)
+        env = self.env
+        if env.map_road is not self._road:
+            self._road = env.map_road
+            self.plan = line_plan(env.map_road, env._base_envelope, env.config, self.margin_mps2)[0]
+            self._inner = ReplayController(env, self.plan)
 
     def __call__(self, obs: np.ndarray | None = None) -> np.ndarray:
         return self._inner(obs)

@@ -58,6 +58,7 @@ def test_pooled_procedural_riders_match_the_scalar_env_on_their_roads() -> None:
         "procedural_length_m": 600.0,
         "speed_preview": True,
         "line_preview": True,
+        "residual_line_scale": 0.25,
     }
     vec = make_vec_env(2, seed=3, **kw)
     assert isinstance(vec, DescentSB3VecEnv)
@@ -68,18 +69,21 @@ def test_pooled_procedural_riders_match_the_scalar_env_on_their_roads() -> None:
         o, _ = env.reset(seed=3 + i)
         assert core._end[i] - core._start[i] == pytest.approx(env.road.length_m, abs=1.0)
         np.testing.assert_allclose(obs[i], o, atol=2e-3)
-    a = np.tile(np.array([[0.1, 0.0]], dtype=np.float32), (2, 1))  # no steering: a crash
+    # a constant correction to the line controller's action: its ride to the end, a finish or a crash
+    a = np.tile(np.array([[0.1, 0.0]], dtype=np.float32), (2, 1))
     ended = [False, False]
-    for _ in range(200):
+    for _ in range(400):
         vec.step_async(a)
         obs, reward, done, _ = vec.step_wait()
         for i, env in enumerate(singles):
             if ended[i]:
                 continue
-            o, r, term, trunc, _ = env.step(a[i])
-            assert done[i] == (term or trunc)
-            # a crash costs the distance to go at 2 m/s; the pooled road ends up to 1 m short
-            assert reward[i] == pytest.approx(r, rel=1e-3, abs=0.5 if done[i] else 0.0)
+            o, r, term, trunc, info = env.step(a[i])
+            # the pooled road ends up to 1 m short: its rider may finish a step early
+            early = done[i] and not (term or trunc)
+            assert done[i] == (term or trunc) or env.road.length_m - info["s_m"] <= env.config.ds_m + 1.0
+            # a crash costs the distance to go at 2 m/s (the shorter road: up to 0.5 s less)
+            assert reward[i] == pytest.approx(r, rel=1e-3, abs=0.5 if done[i] else 0.0) or early
             ended[i] = bool(done[i])
             if not done[i]:
                 np.testing.assert_allclose(obs[i], o, atol=2e-3)

@@ -394,3 +394,23 @@ def test_line_preview_is_the_maps_minimum_curvature_line_and_its_speed(envelopes
     env = make(road="redebus", line_preview=True, speed_preview=True, preview_m=(50.0,)).unwrapped
     centre_v, _, line_v = env.reset(seed=0)[0][-3:] * np.array([20.0, 1.0, 20.0])
     assert line_v > centre_v
+
+
+def test_the_residual_env_adds_the_agents_correction_to_the_line_controller(envelopes) -> None:
+    from descent_env.heuristic import LineController
+
+    for road in ("redebus", "l218-like"):
+        plain, residual = make(road=road).unwrapped, make(road=road, residual_line_scale=0.25).unwrapped
+        line = LineController(plain)
+        expected = run_episode(plain, line, seed=0)
+        # a zero correction rides as the line controller does, step for step (to its float32)
+        got = run_episode(residual, lambda obs: np.zeros(2, dtype=np.float32), seed=0)
+        assert got == pytest.approx(expected, rel=1e-7)
+        assert expected["finished"]
+    residual.reset(seed=0)
+    plain.reset(seed=0)
+    a = np.array([0.4, -0.2], dtype=np.float32)
+    base = line(None)
+    info = residual.step(a)[4]
+    scales = np.array([residual.config.ax_scale_mps2, residual.config.ay_scale_mps2])
+    np.testing.assert_allclose(info["requested_mps2"], (base + 0.25 * a) * scales, rtol=1e-6)
