@@ -4,9 +4,10 @@ quadratic programme (Heilmeier et al. 2019, "Minimum curvature trajectory planni
 control for an autonomous race car", Vehicle System Dynamics 58(10)), solved by IPOPT.
 
 It is what a rider reads off the road before a bend (outside, apex, outside) without any
-dynamics: on the bundled roads the quasi-steady speed along it lies within 4-5 % of the
-OCP's minimum time, the centerline's 10-11 % (benchmarks/bench_env.py), which makes it the
-environment's line preview (``EnvConfig.line_preview``).
+dynamics: on the bundled real roads the quasi-steady speed along it (from 10 m/s) is 4-6 %
+slower than the OCP's minimum time, the centerline's 10-12 % (docs/BASELINES.md). The
+env's line preview (``EnvConfig.line_preview``) and the line planner
+(``heuristic.LineController``, the residual env's base) ride it.
 """
 
 from __future__ import annotations
