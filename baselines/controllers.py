@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from descent_env.env import DescentEnv
+from descent_env.env import LINE_MARGIN_MPS2, DescentEnv
 from descent_env.heuristic import CenterlineController, LineController
 from descent_env.params import RiderBike
 from descent_env.replay import ReplayController
@@ -142,7 +142,7 @@ def make_controller(spec: str, env: DescentEnv):
         return Heuristic(env)
     if kind == "line":
         try:
-            margin = float(arg) if arg else 0.3
+            margin = float(arg) if arg else LINE_MARGIN_MPS2
         except ValueError:
             raise ValueError(f"controller {spec!r}: the line's g-g margin must be a number (m/s²)") from None
         return LineController(env, margin)
