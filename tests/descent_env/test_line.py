@@ -44,7 +44,8 @@ def test_a_corner_is_taken_outside_apex_outside(radius_m: float) -> None:
 
 def test_the_line_is_the_programmes_optimum_by_an_independent_solver() -> None:
     """The same bounded least squares, min ‖D n + Ω_z‖², by scipy's exact active-set
-    solver (BVLS, dense: a short corner)."""
+    solver (BVLS, dense: a short corner; without the line's end conditions n' = 0, which
+    cost nothing after straights)."""
     import scipy.sparse as sp
     from scipy.optimize import lsq_linear
 
@@ -55,7 +56,10 @@ def test_the_line_is_the_programmes_optimum_by_an_independent_solver() -> None:
     h = HALF_WIDTH_M - INSET_M
     ref = lsq_linear(d2.toarray(), -road.omega_z[1:-1], bounds=(-h, h), method="bvls").x
     n = min_curvature_line(road, INSET_M)
-    objective = lambda x: float(np.sum((d2 @ x + road.omega_z[1:-1]) ** 2))  # noqa: E731
+
+    def objective(x: np.ndarray) -> float:
+        return float(np.sum((d2 @ x + road.omega_z[1:-1]) ** 2))
+
     assert objective(n) == pytest.approx(objective(ref), rel=2e-3)  # (the line's small centre weight)
     corner = (road.s_m > 60.0) & (road.s_m < 100.0)  # (on straights any straight line bends alike)
     np.testing.assert_allclose(n[corner], ref[corner], atol=0.05)
