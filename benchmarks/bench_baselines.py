@@ -9,8 +9,8 @@ seeds with the speed preview, seed 0 with μ randomised in [0.5, 0.9], seed 0 on
 512 procedural roads as tight, narrow and kinked as the real ones (5 M steps, the speed
 preview, a finer heading scale, a linear learning-rate schedule: agent B), and seeds 0
 and 1 on the same roads with the line preview instead of the speed preview (agent C),
-seeds 0-2 of residual PPO over the line planner on them (agent D), and D's seed 0 with μ
-drawn from [0.65, 0.85] per episode.
+seeds 0-2 of residual PPO over the line planner on them (agent D), and seeds 0-2 of D with
+μ drawn from [0.65, 0.85] per episode (Dμ).
 Then selects each run's best checkpoint (``descent select``: on l218-like for the
 l218-like runs; on 20 held-out procedural roads and l218-like for the pool runs, which must
 not see the real roads) and prints JSON: each agent's time, gap to the optimum and finish
@@ -50,6 +50,7 @@ REAL_LIKE_ROADS = {  # procedural roads with the real roads' hairpins, lanes, sl
 REAL_LIKE_POOL = {**POOL, **REAL_LIKE_ROADS, "speed_preview": True, "heading_scale_rad": 0.1}  # agent B
 LINE_POOL = {**POOL, **REAL_LIKE_ROADS, "line_preview": True, "heading_scale_rad": 0.1}  # agent C
 RESIDUAL_POOL = {**LINE_POOL, "residual_line_scale": 0.25}  # agent D: residual PPO over the line planner
+MU_RESIDUAL_POOL = {**RESIDUAL_POOL, "mu_range": (0.65, 0.85)}  # agent Dμ
 POOL_RUN = {
     "timesteps": 5_000_000,
     "n_envs": 32,
@@ -72,7 +73,7 @@ AGENTS = {
     "ppo_poolb_s0": {"seed": 0, "env_kwargs": REAL_LIKE_POOL, **POOL_RUN},
     **{f"ppo_poolc_s{k}": {"seed": k, "env_kwargs": LINE_POOL, **POOL_RUN} for k in range(2)},
     **{f"ppo_poold_s{k}": {"seed": k, "env_kwargs": RESIDUAL_POOL, **POOL_RUN} for k in range(3)},
-    "ppo_poold_mu_s0": {"seed": 0, "env_kwargs": {**RESIDUAL_POOL, "mu_range": (0.65, 0.85)}, **POOL_RUN},
+    **{f"ppo_poold_mu_s{k}": {"seed": k, "env_kwargs": MU_RESIDUAL_POOL, **POOL_RUN} for k in range(3)},
 }
 PLANNERS = {"heuristic": "heuristic", "line": "line"}  # no learning, no optimal control
 TRAIN_DEFAULTS = {"eval_road": "procedural", "eval_freq_steps": 100_000, "eval_episodes": 2}
