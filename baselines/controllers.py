@@ -92,22 +92,6 @@ class Resolve(Replay):
         self._inner = ReplayController(self.env, self.solution, feedback=True, inset_m=0.0)
 
 
-class Heuristic:
-    """The centerline controller, planned anew on each new map (procedural roads)."""
-
-    def __init__(self, env: DescentEnv) -> None:
-        self.env = env
-        self._inner = CenterlineController(env)
-        self._road = env.map_road
-
-    def reset(self) -> None:
-        if self.env.map_road is not self._road:
-            self._inner, self._road = CenterlineController(self.env), self.env.map_road
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return self._inner(obs)
-
-
 class Policy:
     """A trained SB3 policy (see :func:`baselines.train.load_agent`)."""
 
@@ -139,7 +123,7 @@ def make_controller(spec: str, env: DescentEnv):
     """A controller from its spec (see the module docstring)."""
     kind, _, arg = spec.partition(":")
     if kind == "heuristic" and not arg:
-        return Heuristic(env)
+        return CenterlineController(env)
     if kind == "line":
         try:
             margin = float(arg) if arg else LINE_MARGIN_MPS2

@@ -265,8 +265,8 @@ class DescentEnv(gym.Env):
         if not np.isfinite(a).all():
             raise ValueError(f"DescentEnv.step: action must be finite, got {a.ravel().tolist()}")
         if self.config.residual_line_scale > 0:
-            s_grid, plan = line_plan(self.map_road, self._base_envelope, self.config)[1:]
-            a = _with_base(a, s_grid, plan, np.array([self._s]), self._state[None, :], self.config)
+            profile, plan = line_plan(self.map_road, self._base_envelope, self.config)
+            a = _with_base(a, profile.s_m, plan, np.array([self._s]), self._state[None, :], self.config)
         out = advance(
             self.road, self.envelope, self.config, np.array([self._s]), self._state[None, :], a, None
         )
@@ -315,13 +315,13 @@ class DescentEnv(gym.Env):
         cfg = self.config
         if preview_channels(cfg) == 5:
             return None
-        return _per_cell(extra_channels(self.map_road, self._base_envelope, cfg))
+        return _extras(self.map_road, self._base_envelope, cfg)[1]
 
     def _plan_table(self) -> np.ndarray | None:
         """The line controller's plan on the current map (None without the residual)."""
         if not self.config.residual_line_scale > 0:
             return None
-        return line_plan(self.map_road, self._base_envelope, self.config)[2]
+        return line_plan(self.map_road, self._base_envelope, self.config)[1]
 
 
 class DescentVectorEnv(gym.vector.VectorEnv):
@@ -363,7 +363,7 @@ class DescentVectorEnv(gym.vector.VectorEnv):
                 _per_cell(self._joined(roads, lambda r: extra_channels(r, base, cfg)))
                 if preview_channels(cfg) > 5 else None
             )  # fmt: skip
-            plan = (lambda r: line_plan(r, base, cfg)[2]) if cfg.residual_line_scale > 0 else None
+            plan = (lambda r: line_plan(r, base, cfg)[1]) if cfg.residual_line_scale > 0 else None
             self._plan = self._joined(roads, plan) if plan else None
         else:
             self.road, self.map_road = self.single.road, self.single.map_road
@@ -529,10 +529,10 @@ def road_line(road: Road, inset_m: float) -> np.ndarray:
 
 def line_plan(
     road: Road, envelope: Envelope, cfg: EnvConfig, margin_mps2: float = LINE_MARGIN_MPS2
-) -> tuple[QssProfile, np.ndarray, np.ndarray]:
+) -> tuple[QssProfile, np.ndarray]:
     """The line controller's plan on ``road``: the minimum-curvature line (inset
     :data:`LINE_INSET_M` + ``lateral_margin_m``) at its quasi-steady speed from ``v0_mps``
-    with ``gg_margin_mps2`` + ``margin_mps2``; (profile, its grid, its
+    with ``gg_margin_mps2`` + ``margin_mps2``; (profile, its
     :func:`~descent_env.tracking.plan_columns`), cached per road, rider and options."""
     cache = road.__dict__.setdefault("_line_plan", {})
     inset, margin = LINE_INSET_M + cfg.lateral_margin_m, cfg.gg_margin_mps2 + margin_mps2
@@ -541,7 +541,7 @@ def line_plan(
         profile = qss_profile(
             road, envelope, n_m=road_line(road, inset), v0_mps=cfg.v0_mps, margin_mps2=margin
         )
-        cache[key] = (profile, profile.s_m, plan_columns(profile))
+        cache[key] = (profile, plan_columns(profile))
     return cache[key]
 
 
@@ -563,6 +563,12 @@ def extra_channels(road: Road, envelope: Envelope, cfg: EnvConfig) -> np.ndarray
     (nodes, C − 5): the centerline's quasi-steady speed / 20 m/s (``speed_preview``), the
     minimum-curvature line's lateral position (as entry 0) and its quasi-steady speed / 20
     m/s (``line_preview``); cached per road, rider and margins."""
+    return _extras(road, envelope, cfg)[0]
+
+
+def _extras(road: Road, envelope: Envelope, cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`extra_channels` and their per-cell table (:func:`_per_cell`), built once per
+    road, rider and margins (the observation reads the table every step)."""
     cache = road.__dict__.setdefault("_extra_channels", {})
     inset = LINE_INSET_M + cfg.lateral_margin_m
     key = (envelope.rider, cfg.gg_margin_mps2, inset, cfg.speed_preview, cfg.line_preview)
@@ -573,7 +579,8 @@ def extra_channels(road: Road, envelope: Envelope, cfg: EnvConfig) -> np.ndarray
             wl, wr = road.width_left_m, road.width_right_m
             v = qss_profile(road, envelope, n_m=n, margin_mps2=cfg.gg_margin_mps2).v_mps
             columns += [(2 * n - (wl - wr)) / (wl + wr), v / 20.0]
-        cache[key] = np.column_stack(columns) if columns else np.zeros((road.n_points, 0))
+        values = np.column_stack(columns) if columns else np.zeros((road.n_points, 0))
+        cache[key] = (values, _per_cell(values))
     return cache[key]
 
 

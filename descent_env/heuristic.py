@@ -16,22 +16,31 @@ class CenterlineController:
     lateral law that steers back to the centerline:
     a_y = v² (Ω_z + k_χ (χ_d − χ)), χ_d = −k_n n (from dχ/ds ≈ a_y/v² − Ω_z, dn/ds ≈ χ).
     The speed target is planned on the env's map (``env.map_road``: a survey when the env
-    has noisy road data); the steering feels the road under the wheels."""
+    has noisy road data), anew after a reset onto a new map; the steering feels the road
+    under the wheels."""
 
     def __init__(self, env: DescentEnv, grip_share: float = 0.6, brake_mps2: float = 2.5,
                  k_n: float = 0.15, k_chi: float = 0.6, k_v: float = 2.0) -> None:  # fmt: skip
-        self.env = env
-        road = env.map_road
-        mu_g = env.config.rider.mu * GRAVITY_MPS2
+        self.env, self.grip_share, self.brake_mps2 = env, grip_share, brake_mps2
+        self.k_n, self.k_chi, self.k_v = k_n, k_chi, k_v
+        self._road = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Plan the speed target on the env's map when it is a new one (procedural roads)."""
+        road = self.env.map_road
+        if road is self._road:
+            return
+        self._road = road
+        mu_g = self.env.config.rider.mu * GRAVITY_MPS2
         k = np.maximum(np.abs(road.omega_z), 1e-4)
-        v_curve = np.minimum(np.sqrt(grip_share * mu_g / k), 30.0)
+        v_curve = np.minimum(np.sqrt(self.grip_share * mu_g / k), 30.0)
         # the fastest speed from which the curves ahead can still be reached braking at brake_mps2
         v2 = v_curve**2
         ds = road.spacing_m
         for i in range(len(v2) - 2, -1, -1):
-            v2[i] = min(v2[i], v2[i + 1] + 2 * brake_mps2 * ds)
+            v2[i] = min(v2[i], v2[i + 1] + 2 * self.brake_mps2 * ds)
         self.v_target = np.sqrt(v2)
-        self.k_n, self.k_chi, self.k_v = k_n, k_chi, k_v
 
     def __call__(self, obs: np.ndarray | None = None) -> np.ndarray:
         env = self.env

@@ -56,8 +56,8 @@ def test_planners_plan_on_each_new_procedural_road() -> None:
             p.reset()
         heuristic, line = planners
         fresh = make_controller("line", env).plan.v_mps  # planned from scratch on this road
-        assert len(heuristic._inner.v_target) == env.map_road.n_points
-        np.testing.assert_array_equal(heuristic._inner.v_target, CenterlineController(env).v_target)
+        assert len(heuristic.v_target) == env.map_road.n_points
+        np.testing.assert_array_equal(heuristic.v_target, CenterlineController(env).v_target)
         np.testing.assert_array_equal(line.plan.v_mps, fresh)
 
 

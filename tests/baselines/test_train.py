@@ -69,8 +69,11 @@ def test_bad_models_and_algorithms(ppo_run, tmp_path) -> None:
     other_layout = DescentEnv(road="redebus", preview_m=(0.0, 50.0))
     with pytest.raises(ValueError, match="trained on observations of 88 values"):
         make_controller(f"sb3:{ppo_run}", other_layout)
-    # the same size, other values: a finer heading scale, or the preview points moved
-    for layout in ({"heading_scale_rad": 0.1}, {"preview_m": tuple(range(5, 156, 10))}):
+    # the same size, other values: a finer heading scale, the preview points moved, or the
+    # actions read as corrections to the line planner
+    moved = tuple(range(5, 156, 10))
+    layouts = ({"heading_scale_rad": 0.1}, {"preview_m": moved}, {"residual_line_scale": 0.25})
+    for layout in layouts:
         with pytest.raises(ValueError, match=f"trained with {next(iter(layout))} = "):
             make_controller(f"sb3:{ppo_run}", DescentEnv(road="redebus", **layout))
     with pytest.raises(FileNotFoundError, match="no such model file"):
