@@ -13,7 +13,6 @@ import numpy as np
 from descent_env import kernels
 from descent_env.envelope import Envelope
 from descent_env.line import min_curvature_line
-from descent_env.loads import Loads
 from descent_env.params import RiderBike, preset
 from descent_env.qss import QssProfile, qss_profile
 from descent_env.road import Road
@@ -88,9 +87,10 @@ class DescentEnv(gym.Env):
 
     ## Description
     A rider and bike (point mass with the steady-motion g-g envelope of the thesis) on a
-    ribbon road. The state (n, χ, v) follows the spatial state equations of
-    ``descent_env.dynamics`` (the same code the OCP uses), integrated with RK4 over a fixed
-    Δs while the action is held. The optimum of the same problem is the OCP's
+    ribbon road. The state (n, χ, v: offset, heading against the surface, speed in space)
+    follows the spatial state equations of ``descent_env.dynamics`` (the exact kinematics
+    of a point on the ribbon surface, the same code the OCP uses), integrated with RK4 over
+    a fixed Δs while the action is held. The optimum of the same problem is the OCP's
     (``ocp.min_time``): a true optimum to measure learned policies against.
 
     ## Action Space
@@ -161,7 +161,9 @@ class DescentEnv(gym.Env):
     the rider and its trail, speed and time); ``"human"`` draws it in a matplotlib window.
 
     ## Version History
-    v0: first release.
+    v0: first release (centerline kinematics); since 0.2 the exact kinematics of a point on
+    the ribbon surface (docs/PHYSICS.md): off the centerline the loads differ by up to a
+    few tenths of m/s², and each road's optimum is 0.2-0.3 % faster.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
@@ -307,7 +309,7 @@ class DescentEnv(gym.Env):
     # ------------------------------------------------------------------ helpers
     def _observation(self) -> np.ndarray:
         return observe(self.road, self.envelope, self.config, self.preview, np.array([self._s]),
-                       self._state[None, :], None, self.np_random, map_road=self.map_road,
+                       self._state[None, :], None, [self.np_random], map_road=self.map_road,
                        extra=self._extra_table())[0]  # fmt: skip
 
     def _extra_table(self) -> np.ndarray | None:
@@ -445,10 +447,9 @@ class DescentVectorEnv(gym.vector.VectorEnv):
 
     def _obs(self) -> np.ndarray:
         mu = self._mu if self.config.mu_range is not None else None
-        rng = self._rngs[0] if self.config.preview_noise > 0 else None
         pool = (self._start, self._end) if self.config.procedural else (None, None)
-        return observe(self.road, self.envelope, self.config, self.single.preview, self._s, self._y, mu, rng,
-                       *pool, map_road=self.map_road, extra=self._extra)  # fmt: skip
+        return observe(self.road, self.envelope, self.config, self.single.preview, self._s, self._y, mu,
+                       self._rngs, *pool, map_road=self.map_road, extra=self._extra)  # fmt: skip
 
 
 def _step_cap(cfg: EnvConfig, length_m: float) -> int:
@@ -488,12 +489,6 @@ _pooled_road = functools.lru_cache(maxsize=1024)(procedural_road)
 
 # ---------------------------------------------------------------------- the array core
 # Shared by DescentEnv (one rider) and DescentVectorEnv (N riders): one copy of the step.
-
-
-def road_loads(road: Road, s, n, chi, v) -> Loads:
-    """The road's loads at (s, n, χ, v) (scalars or arrays)."""
-    pitch, bank, ox, oy, oz, _, _ = np.moveaxis(road.sample(s, _HERE), -1, 0)
-    return Loads.on_road(v, pitch, bank, chi, n, ox, oy, oz)
 
 
 def _road_args(road: Road) -> tuple[np.ndarray, np.ndarray]:
@@ -626,10 +621,11 @@ def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np
 
 
 def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray, s: np.ndarray, y: np.ndarray,
-            mu: np.ndarray | None, rng: np.random.Generator | None, start_m: np.ndarray | None = None,
+            mu: np.ndarray | None, rngs: list[np.random.Generator] | None, start_m: np.ndarray | None = None,
             end_m: np.ndarray | None = None, map_road: Road | None = None,
             extra: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
-    """Observations (N, 8 + C P) of N riders (see the env card); ``start_m``/``end_m``:
+    """Observations (N, 8 + C P) of N riders (see the env card), the preview noise drawn
+    from each rider's generator in ``rngs``; ``start_m``/``end_m``:
     each rider's start and finish (default the road's ends) for the progress entry, and
     the preview held at the finish; ``map_road``: the road the preview is read from (a
     survey of ``road`` on its grid; default ``road`` itself); ``extra``: the speed and
@@ -638,9 +634,9 @@ def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray,
     table, geom = _road_args(road)
     ptable = table if map_road is None or map_road is road else _road_args(map_road)[0]
     coef, grid, par = envelope.kernel_args
-    noise = (
-        rng.normal(0.0, cfg.preview_noise, (n, 5 * len(preview)))
-        if cfg.preview_noise > 0 and rng is not None
+    noise = (  # each rider's from its own generator: a vector env's riders are independent envs
+        np.stack([rng.normal(0.0, cfg.preview_noise, 5 * len(preview)) for rng in rngs])
+        if cfg.preview_noise > 0 and rngs is not None
         else _NO_NOISE
     )
     start = np.zeros(n) if start_m is None else np.ascontiguousarray(start_m, dtype=float)

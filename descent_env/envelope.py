@@ -231,6 +231,15 @@ class Envelope:
         tx, ty, nu, pi = self.tau(ax, ay, loads)
         return self._gauge(tx, ty, nu, pi, margin_mps2, mu)
 
+    def grip_usage(
+        self, ax: Any, ay: Any, loads: Loads, margin_mps2: float = 0.0, mu: Any = None
+    ) -> np.ndarray:
+        """The gauge of the tyres' shape alone, the power limit left out: the share of the
+        grip used (what a recorded ride's estimated accelerations are judged by, where a
+        fraction of a m/s² of error would read as a multiple of the power limit)."""
+        tx, ty, nu, _ = self.tau(ax, ay, loads)
+        return self._gauge(tx, ty, nu, np.inf, margin_mps2, mu)
+
     def _gauge(self, tx, ty, nu, pi, margin_mps2, mu) -> np.ndarray:
         arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (tx, ty, nu, pi)), self._mu(mu))
         flat = [a.flatten() for a in arrays]

@@ -34,6 +34,7 @@ import numpy as np
 
 from descent_env.gg_model import tyre_equations
 from descent_env.params import RiderBike
+from descent_env.paths import cache_root
 
 TABLE_VERSION = 1
 N_DIRECTIONS = 2880  # 0.125°: the spline rounds the shape's corners within 1e-3
@@ -243,7 +244,5 @@ def build_table(
 
 
 def cache_dir() -> Path:
-    root = os.environ.get("DESCENT_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "descent"
-    )
-    return Path(root) / "gg"
+    """Where the g-g tables are cached (:func:`descent_env.paths.cache_root`)."""
+    return cache_root() / "gg"

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from descent_env.env import LINE_MARGIN_MPS2, DescentEnv, line_plan, road_loads
+from descent_env.env import LINE_MARGIN_MPS2, DescentEnv, line_plan
+from descent_env.loads import Loads
 from descent_env.params import GRAVITY_MPS2
 from descent_env.replay import ReplayController
 
@@ -55,7 +56,7 @@ class CenterlineController:
         # ask only for the a_x the envelope allows beside this a_y (80 % of it), so that the
         # clip never has to trade the lateral acceleration away
         cfg = env.config
-        loads = road_loads(env.road, s, n, chi, v)
+        loads = Loads.at(env.road, s, n, chi, v)
         cx, cy = (float(c) for c in env.envelope.center_accel(loads))
         up, down = (
             float(r)

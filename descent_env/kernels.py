@@ -18,9 +18,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from descent_env import dynamics as dyn
+from descent_env.kernel_cache import njit
 from descent_env.params import GRAVITY_MPS2
 
 TINY = 1e-18
@@ -38,8 +38,9 @@ CONFIG_FIELDS = (
 )
 STEP_FIELDS = ("reward", "ax_req", "ay_req", "ax", "ay", "clipped", "usage", "reward_time", "reward_penalty",
                "finished", "crashed", "stalled")  # fmt: skip
-# road table columns (Road._stacked of these: values at a cell's start, then their changes)
-ROAD_COLUMNS = ("pitch_rad", "bank_rad", "omega_x", "omega_y", "omega_z", "width_left_m", "width_right_m")
+# road table columns (Road.cell_table of these: values at a cell's start, then their changes)
+ROAD_COLUMNS = ("pitch_rad", "bank_rad", "omega_x", "omega_y", "omega_z", "width_left_m", "width_right_m",
+                "domega_x", "domega_z")  # fmt: skip
 PREVIEW_COLUMNS = (4, 0, 1, 5, 6)  # Ω_z, pitch, bank, w_l, w_r (the env's preview order)
 PREVIEW_SCALE = (20.0, 5.0, 5.0, 0.2, 0.2)
 REACH_ALPHAS = (-math.pi / 2, math.pi / 2, 0.0, math.pi)  # braking, accelerating, left, right
@@ -56,15 +57,16 @@ def accel_sc(tx, ty, nu, v, g_x, g_y, mass_kg, drag_k):
     return tx * nu + g_x - drag_k * v * v / mass_kg, ty * nu + g_y
 
 
-_tau = njit(cache=True, error_model="numpy")(tau_sc)
-_accel = njit(cache=True, error_model="numpy")(accel_sc)
-_derivatives = njit(cache=True, error_model="numpy")(dyn.state_derivatives_sc)
-_normal_acceleration = njit(cache=True, error_model="numpy")(dyn.normal_acceleration_sc)
-_gravity = njit(cache=True, error_model="numpy")(dyn.gravity_driving_sc)
+_tau = njit(tau_sc)
+_accel = njit(accel_sc)
+_contact = njit(dyn.contact_sc)
+_derivatives = njit(dyn.state_derivatives_sc)
+_normal_acceleration = njit(dyn.normal_acceleration_sc)
+_gravity = njit(dyn.gravity_driving_sc)
 
 
 # ---------------------------------------------------------------------- the envelope
-@njit(cache=True, error_model="numpy")
+@njit
 def _spline(beta, mu, coef, mu_grid, dbeta, deriv):
     """ρ(β) (or dρ/dβ) at friction μ: the periodic cubic on β's cell, linear between the
     μ slices (μ within the grid: the caller checks)."""
@@ -80,14 +82,14 @@ def _spline(beta, mu, coef, mu_grid, dbeta, deriv):
     return r0 + w * (r1 - r0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def _piece(c, t, deriv):
     if deriv:
         return c[1] + t * (2 * c[2] + 3 * t * c[3])
     return c[0] + t * (c[1] + t * (c[2] + t * c[3]))
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def _gauge(tx, ty, nu, pi, mu, margin, coef, mu_grid, par):
     """The usage of τ about the interior point c (inf where the road carries no load)."""
     if not nu > 0:
@@ -98,7 +100,7 @@ def _gauge(tx, ty, nu, pi, mu, margin, coef, mu_grid, par):
     return max(math.hypot(dx, dy) / rho, power)
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def _clip(ax, ay, v, gx, gy, gz, az, mu, margin, coef, mu_grid, par):
     """(a_x, a_y, clipped, usage): the request scaled onto the envelope along the ray from
     c where it lies outside; where the road carries no load, the ballistic acceleration."""
@@ -114,7 +116,7 @@ def _clip(ax, ay, v, gx, gy, gz, az, mu, margin, coef, mu_grid, par):
     return ax_c, ay_c, True, 1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def _radius(alpha, v, gx, gy, gz, az, mu, margin, coef, mu_grid, par):
     """Boundary radius in direction α about c: min(ρ_δ(α), (π − c_x) / sin α) · nu."""
     _, _, nu, pi = _tau(0.0, 0.0, v, gx, gy, gz, az, par[2], par[3], par[4])
@@ -126,7 +128,7 @@ def _radius(alpha, v, gx, gy, gz, az, mu, margin, coef, mu_grid, par):
     return min(rho, power) * nu
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def spline_many(beta, mu, coef, mu_grid, dbeta, deriv):
     out = np.empty(beta.size)
     for k in range(beta.size):
@@ -134,7 +136,7 @@ def spline_many(beta, mu, coef, mu_grid, dbeta, deriv):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def gauge_many(tx, ty, nu, pi, mu, margin, coef, mu_grid, par):
     out = np.empty(tx.size)
     for k in range(tx.size):
@@ -142,7 +144,7 @@ def gauge_many(tx, ty, nu, pi, mu, margin, coef, mu_grid, par):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def clip_many(ax, ay, v, gx, gy, gz, az, mu, margin, coef, mu_grid, par):
     out = np.empty((4, ax.size))
     for k in range(ax.size):
@@ -151,7 +153,7 @@ def clip_many(ax, ay, v, gx, gy, gz, az, mu, margin, coef, mu_grid, par):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def radius_many(alpha, v, gx, gy, gz, az, mu, margin, coef, mu_grid, par):
     out = np.empty(alpha.size)
     for k in range(alpha.size):
@@ -160,7 +162,7 @@ def radius_many(alpha, v, gx, gy, gz, az, mu, margin, coef, mu_grid, par):
 
 
 # ---------------------------------------------------------------------- the road
-@njit(cache=True, error_model="numpy")
+@njit
 def _cell(s, geom):
     """Cell index and weight of s on the road's uniform grid (closed roads wrap)."""
     last = geom[2]
@@ -170,34 +172,38 @@ def _cell(s, geom):
     return i, u - i
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def _at(table, i, w, col):
     half = table.shape[1] // 2
     return table[i, col] + w * table[i, half + col]
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def _loads(s, n, chi, v, table, geom):
-    """(g_x, g_y, g_z, a_z) of the road at (s, n, χ, v): :meth:`Loads.on_road`."""
+    """(g_x, g_y, g_z, a_z) of the road at (s, n, χ, v): :meth:`Loads.at`."""
     i, w = _cell(s, geom)
     pitch, bank = _at(table, i, w, 0), _at(table, i, w, 1)
+    ox, oy, oz = _at(table, i, w, 2), _at(table, i, w, 3), _at(table, i, w, 4)
     c, sn = math.cos(chi), math.sin(chi)
+    rho, ce, se = _contact(n, ox, oz)
     gx, gy, gz = _gravity(
-        math.sin(pitch), math.cos(pitch), math.sin(bank), math.cos(bank), c, sn, GRAVITY_MPS2
+        math.sin(pitch), math.cos(pitch), math.sin(bank), math.cos(bank), c, sn, ce, se, GRAVITY_MPS2
     )
-    az = _normal_acceleration(v, c, sn, n, _at(table, i, w, 2), _at(table, i, w, 3), _at(table, i, w, 4))
+    az = _normal_acceleration(n, c, sn, v, ox, oy, oz, _at(table, i, w, 7), _at(table, i, w, 8), rho)
     return gx, gy, gz, az
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def _rates(s, y, ax, ay, table, geom, out):
     i, w = _cell(s, geom)
-    out[0], out[1], out[2], out[3] = _derivatives(y[0], math.cos(y[1]), math.sin(y[1]), y[2], ax, ay,
-                                                  _at(table, i, w, 4))  # fmt: skip
+    ox, oz = _at(table, i, w, 2), _at(table, i, w, 4)
+    rho, ce, se = _contact(y[0], ox, oz)
+    c, sn = math.cos(y[1]), math.sin(y[1])
+    out[0], out[1], out[2], out[3] = _derivatives(c, sn, y[2], ax, ay, ox, oz, rho, ce, se)
 
 
 # ---------------------------------------------------------------------- the env's step
-@njit(cache=True, error_model="numpy")
+@njit
 def advance_many(s, y, actions, mu, end, table, geom, coef, mu_grid, par, cfg):
     """One step of N riders (see :func:`descent_env.env.advance`): the new states (N, 4),
     arc lengths (N,) and the STEP_FIELDS (N, 12)."""
@@ -266,7 +272,7 @@ def advance_many(s, y, actions, mu, end, table, geom, coef, mu_grid, par, cfg):
     return y_out, s_out, f
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def observe_many(s, y, mu, start, end, clamp, preview, table, ptable, extra, geom, coef, mu_grid, par, margin,
                  noise, bound, heading_scale):  # fmt: skip
     """Observations (N, 8 + C P) of N riders, float32 (see the env card); the preview read

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from descent_env.dynamics import gravity_driving, normal_acceleration
+from descent_env.dynamics import point_loads, road_point
 from descent_env.params import GRAVITY_MPS2
 
 
@@ -32,12 +32,22 @@ class Loads:
         omega_x: Any = 0.0,
         omega_y: Any = 0.0,
         omega_z: Any = 0.0,
+        domega_x: Any = 0.0,
+        domega_z: Any = 0.0,
     ) -> Loads:
-        """Loads at a point of a 3D road (DESIGN §3): gravity rotated into D and
-        a_z = v ṡ (Ω_x sin χ − Ω_y cos χ)."""
-        gx, gy, gz = gravity_driving(pitch_rad, bank_rad, chi_rad)
-        az = normal_acceleration(v_mps, chi_rad, n_m, omega_x, omega_y, omega_z)
+        """Loads at a point of a 3D road (DESIGN §3, :func:`~descent_env.dynamics.point_loads`):
+        gravity in D, the surface tilted at offset n, and the normal acceleration of the
+        ribbon's exact kinematics (Ω' in 1/m²)."""
+        gx, gy, gz, az = point_loads(n_m, chi_rad, v_mps, pitch_rad, bank_rad, omega_x, omega_y, omega_z,
+                                     domega_x, domega_z)  # fmt: skip
         return Loads(v_mps, gx, gy, gz, az)
+
+    @staticmethod
+    def at(road: Any, s_m: Any, n_m: Any, chi_rad: Any, v_mps: Any) -> Loads:
+        """The loads of ``road`` (a :class:`~descent_env.road.Road`) on a rider at the
+        state (s, n, χ, v): scalars or arrays."""
+        pitch, bank, ox, oy, oz, dox, doz = road_point(road, s_m)
+        return Loads.on_road(v_mps, pitch, bank, chi_rad, n_m, ox, oy, oz, dox, doz)
 
     def validated(self, where: str = "Loads") -> Loads:
         """The same loads as float arrays; NaN or non-positive speeds raise."""

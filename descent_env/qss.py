@@ -1,10 +1,11 @@
 """Quasi-steady-state speed profile along a fixed line: the forward-backward method.
 
-On a line n(s) the heading relative to the road is χ = atan(n' (1 − n Ω_z)), the path
-advances ds_path = ds (1 − n Ω_z) / cos χ per metre of road, and riding it at speed v
-needs the lateral acceleration a_y = v² κ with κ = cos χ (χ' + Ω_z) / (1 − n Ω_z) (from the
-state equations, DESIGN §3). At each node the envelope then bounds a_x between the
-lowest and highest point of the shape's vertical chord at that a_y (and the power limit),
+On a line n(s) the heading relative to the road is χ = atan(n' / ρ), the path advances
+ds_path = ds ρ / cos χ per metre of road, and riding it at speed v needs the lateral
+acceleration a_y = v² κ with κ = cos χ (χ' + Ω_z cos ε − Ω_x sin ε) / ρ (the state
+equations, :mod:`descent_env.dynamics`, with the metric ρ and tilt ε at offset n). At
+each node the envelope then bounds a_x between the lowest and highest point of the
+shape's vertical chord at that a_y (and the power limit),
 which gives (1) the highest speed the lateral demand allows, (2) a forward pass at the
 largest a_x and (3) a backward pass at the strongest braking. The result is the fastest
 quasi-steady speed on that line: a fast estimate, and the OCP's initial guess. A safety
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from descent_env.dynamics import gravity_driving
+from descent_env import dynamics as dyn
 from descent_env.envelope import Envelope
 from descent_env.road import Road
 
@@ -43,18 +44,22 @@ class QssProfile:
 
 
 def line_geometry(road: Road, s: np.ndarray, n: np.ndarray) -> dict[str, np.ndarray]:
-    """χ, the path's lateral curvature κ (a_y = v² κ), ds_path/ds and a_z/v² on a line."""
-    oz = road.interp(s, "omega_z")
-    scale = 1 - n * oz
-    if (scale <= 0.05).any():
-        i = int(np.argmax(scale <= 0.05))
+    """χ, the path's lateral curvature κ (a_y = v² κ), ds_path/ds, a_z/v² and gravity in D
+    on the line n(s), from the state equations (:mod:`descent_env.dynamics`)."""
+    pitch, bank, ox, oy, oz, dox, doz = dyn.road_point(road, s)
+    if (1 - n * oz <= 0.05).any():
+        i = int(np.argmax(1 - n * oz <= 0.05))
         raise ValueError(f"line: n = {n[i]:.2f} m at s = {s[i]:.1f} m lies beyond the centre of curvature")
-    chi = np.arctan(np.gradient(n, s) * scale)
-    dchi = np.gradient(chi, s)
-    kappa = np.cos(chi) * (dchi + oz) / scale
-    q = np.cos(chi) / scale  # ṡ / v
-    zeta = q * (road.interp(s, "omega_x") * np.sin(chi) - road.interp(s, "omega_y") * np.cos(chi))
-    return {"chi": chi, "kappa": kappa, "path_per_s": 1 / q, "az_per_v2": zeta}
+    rho, ce, se = dyn.contact_sc(n, ox, oz)
+    chi = np.arctan(np.gradient(n, s) / rho)  # dn/ds = ρ tan χ
+    c, sn = np.cos(chi), np.sin(chi)
+    # a_y from the χ equation: a_y = v ṡ (χ' − dχ/ds|_(a_y = 0)), ṡ = v cos χ / ρ
+    chi_free = dyn.state_derivatives_sc(c, sn, 1.0, 0.0, 0.0, ox, oz, rho, ce, se)[1]
+    kappa = c / rho * (np.gradient(chi, s) - chi_free)
+    sp, cp, sb, cb = np.sin(pitch), np.cos(pitch), np.sin(bank), np.cos(bank)
+    gx, gy, gz = dyn.gravity_driving_sc(sp, cp, sb, cb, c, sn, ce, se)
+    zeta = dyn.normal_acceleration_sc(n, c, sn, 1.0, ox, oy, oz, dox, doz, rho)  # a_z is v² times this
+    return {"chi": chi, "kappa": kappa, "path_per_s": rho / c, "az_per_v2": zeta, "g": (gx, gy, gz)}
 
 
 def qss_profile(
@@ -71,7 +76,7 @@ def qss_profile(
     s = road.s_m if s_m is None else np.asarray(s_m, dtype=float)
     n = np.zeros_like(s) if n_m is None else np.asarray(n_m, dtype=float)
     geo = line_geometry(road, s, n)
-    gx, gy, gz = gravity_driving(road.interp(s, "pitch_rad"), road.interp(s, "bank_rad"), geo["chi"])
+    gx, gy, gz = geo["g"]
     rider = envelope.rider
     m, k_drag, power = (
         rider.mass_kg,
@@ -81,26 +86,23 @@ def qss_profile(
     ty_grid, lo_grid, hi_grid = envelope.chord()
     ty_min, ty_max = float(ty_grid[0]), float(ty_grid[-1])
 
-    def bounds(v: np.ndarray, k: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray]:
-        """(a_x,min, a_x,max) at speed v on nodes k; NaN where the lateral demand is infeasible."""
-        nu = v**2 * geo["az_per_v2"][k] - gz[k]
+    def feasible(v: np.ndarray) -> np.ndarray:
+        """Where some a_x meets the lateral demand at speed v (the chord at its τ_y, shrunk by
+        the margin, reaches below the power limit)."""
+        nu = v**2 * geo["az_per_v2"] - gz
         shrink = margin_mps2 / np.maximum(nu, 1e-9)
-        ty = (v**2 * geo["kappa"][k] - gy[k]) / np.maximum(nu, 1e-9)
+        ty = (v**2 * geo["kappa"] - gy) / np.maximum(nu, 1e-9)
         ok = (nu > 0) & (ty >= ty_min + shrink) & (ty <= ty_max - shrink)
         lo = np.interp(ty, ty_grid, lo_grid) + shrink
         hi = np.minimum(np.interp(ty, ty_grid, hi_grid) - shrink, power / (m * v * np.maximum(nu, 1e-9)))
-        ok &= lo <= hi
-        drag = k_drag * v**2
-        ax_lo, ax_hi = nu * lo + gx[k] - drag, nu * hi + gx[k] - drag
-        return np.where(ok, ax_lo, np.nan), np.where(ok, ax_hi, np.nan)
+        return ok & (lo <= hi)
 
     # (1) the lateral limit: bisection on v at every node at once
-    every = np.arange(len(s))
     lo_v, hi_v = np.full(len(s), 0.1), np.full(len(s), v_max_mps)
-    top_ok = np.isfinite(bounds(hi_v, every)[0])
+    top_ok = feasible(hi_v)
     for _ in range(40):
         mid = 0.5 * (lo_v + hi_v)
-        ok = np.isfinite(bounds(mid, every)[0])
+        ok = feasible(mid)
         lo_v, hi_v = np.where(ok, mid, lo_v), np.where(ok, hi_v, mid)
     v_lat = np.where(top_ok, v_max_mps, lo_v)
 
@@ -111,7 +113,7 @@ def qss_profile(
     lo_l, hi_l = lo_grid.tolist(), hi_grid.tolist()
     dty = (ty_max - ty_min) / (len(ty_grid) - 1)
 
-    def ax_limit(v: float, k: int, upper: bool) -> float:  # bounds() for one node, in floats
+    def ax_limit(v: float, k: int, upper: bool) -> float:  # a_x's bound at one node, in floats
         nu = v * v * zeta[k] - gzl[k]
         if nu <= 0:
             return 0.0

@@ -54,14 +54,7 @@ def map_to_road(road: Road, ride: Track, max_offset_m: float = 15.0) -> RideOnRo
         )
     ride = ride.in_time_order()
     xy = ride.xyz(road.origin_deg)[:, :2]
-    plan = np.column_stack([road.x_m, road.y_m])
-    j, t, d = project_to_polyline(xy, plan)
-    s = road.s_m[j] + t * road.spacing_m
-    # the signed offset: left of the centerline positive
-    heading = road.interp(s, "heading_rad")
-    n = (xy[:, 0] - np.interp(s, road.s_m, road.x_m)) * -np.sin(heading) + (
-        xy[:, 1] - np.interp(s, road.s_m, road.y_m)
-    ) * np.cos(heading)
+    s, n, d = plan_to_road(road, xy)
     on = d <= max_offset_m
     if not on.any():
         raise RoadDataError(
@@ -70,6 +63,18 @@ def map_to_road(road: Road, ride: Track, max_offset_m: float = 15.0) -> RideOnRo
             f"no fix lies within {max_offset_m:g} m of road {road.name!r} (nearest {d.min():.0f} m)",
         )
     return RideOnRoad(ride.time_s, np.where(on, s, np.nan), np.where(on, n, np.nan), d, xy)
+
+
+def plan_to_road(road: Road, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(s, n, plan distance) of plan points (k, 2) in the road's frame: the nearest point
+    of the centerline in plan, and the signed offset from it (left positive)."""
+    j, t, d = project_to_polyline(xy, np.column_stack([road.x_m, road.y_m]))
+    s = road.s_m[j] + t * road.spacing_m
+    heading = road.interp(s, "heading_rad")
+    n = (xy[:, 0] - np.interp(s, road.s_m, road.x_m)) * -np.sin(heading) + (
+        xy[:, 1] - np.interp(s, road.s_m, road.y_m)
+    ) * np.cos(heading)
+    return s, n, d
 
 
 def find_runs(mapped: RideOnRoad, start_m: float, end_m: float, max_gap_s: float = 10.0) -> list[Run]:

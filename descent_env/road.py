@@ -137,6 +137,25 @@ class Road:
         )
 
     @cached_property
+    def domega_x(self) -> np.ndarray:
+        """dΩ_x/ds, 1/m² (second-order differences on the grid; periodic on closed roads)."""
+        return _ro(self._ds(self.omega_x))
+
+    @cached_property
+    def domega_z(self) -> np.ndarray:
+        """dΩ_z/ds, 1/m² (second-order differences on the grid; periodic on closed roads)."""
+        return _ro(self._ds(self.omega_z))
+
+    def _ds(self, a: np.ndarray) -> np.ndarray:
+        """d/ds of grid values: central differences, second-order one-sided at open ends."""
+        h = self.spacing_m
+        if self.closed:  # the last node repeats the first (s = L is s = 0)
+            loop = a[:-1]
+            d = (np.roll(loop, -1) - np.roll(loop, 1)) / (2 * h)
+            return np.append(d, d[0])
+        return np.gradient(a, h, edge_order=2) if a.size > 2 else np.gradient(a, h)
+
+    @cached_property
     def grade(self) -> np.ndarray:
         """Grade tan(pitch), positive downhill (0.05 = a 5 % descent)."""
         return _ro(np.tan(self.pitch_rad))

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.integrate import cumulative_trapezoid
 from scipy.interpolate import CubicSpline
 from scipy.linalg import solveh_banded
 
@@ -28,6 +29,7 @@ from descent_env.road import Road, RoadSegment, SmoothingReport, tangent_vector
 
 MIN_FIT_POINTS = 5  # fewer points (a short polygon) are densified linearly first
 REPARAMETRISATIONS = 2  # refits on the arc length of the previous fit
+END_REFITS = 4  # then refits of an open road's ends padded by the previous fit's continuation
 
 
 @dataclass(frozen=True)
@@ -111,15 +113,19 @@ def fit_ribbon(
     # point, found by Newton steps from its old parameter): λ then acts in metres of road.
     u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xyz, axis=0), axis=1))])
     perimeter = u[-1] + np.linalg.norm(xyz[0] - xyz[-1]) if closed else u[-1]
-    for it in range(REPARAMETRISATIONS + 1):
-        fits = _fit_splines(u, perimeter, xyz, per_point, closed, smoothing)
+    # Then an open road's ends are refitted a few times: each fit's continuation pads the
+    # next one's ends (_end_padding), converging on the road's own end curvature.
+    fits = None
+    for it in range(REPARAMETRISATIONS + 1 + (0 if closed else END_REFITS)):
+        pad = fits if it > REPARAMETRISATIONS else None
+        fits = _fit_splines(u, perimeter, xyz, per_point, closed, smoothing, pad)
         f_xy, f_z = fits["xy"], fits["z"]
         u_fine, s_fine = _arc_length_table(f_xy, f_z, perimeter, spacing_m)
         length = s_fine[-1]
         if length <= 0:
             raise RoadDataError(source, "points", "the points span no length")
-        if it == REPARAMETRISATIONS:
-            break
+        if it >= REPARAMETRISATIONS:
+            continue
         s_pts = np.interp(_foot_parameters(f_xy, f_z, xyz, u), u_fine, s_fine)
         if closed:
             s_pts = np.mod(s_pts, length)
@@ -217,9 +223,13 @@ def _fit_splines(
     per_point: dict[str, np.ndarray],
     closed: bool,
     smoothing: Smoothing,
+    previous: dict[str, CubicSpline] | None = None,
 ) -> dict[str, CubicSpline]:
     """Smoothing splines of position, bank and widths over the parameter u; a closed loop
-    is padded with its own ends (one perimeter away) so that the fit wraps."""
+    is padded with its own ends (one perimeter away) so that the fit wraps. An open road
+    with a ``previous`` fit has its position padded beyond both ends by that fit's
+    continuation (:func:`_end_padding`), so that the spline's natural end conditions
+    (zero second derivative: no curvature) fall outside the road."""
     n_in = len(u)
     if closed:
         pad = _pad_count(u, perimeter, smoothing)
@@ -234,13 +244,81 @@ def _fit_splines(
         per_point = {k: np.interp(u_new, u, v) for k, v in per_point.items()}
         u = u_new
     w = _spacing_weights(u)
+    # the plan is padded: its natural ends would straighten every bend. The elevation is
+    # not: its natural ends leave the grade as it is (only the vertical curvature goes to
+    # 0 at the last metre), where extrapolating a DEM's curvature over a long vertical
+    # wavelength (400 m for geographic points) would move the ends' heights by metres.
+    fit_xy = (u, xyz, w)
+    if previous is not None and not closed:
+        fit_xy = _end_padding(u, xyz, previous, smoothing.horizontal_m)
     return {
-        "xy": _smooth(u, xyz[:, :2], w, smoothing.horizontal_m),
+        "xy": _smooth(fit_xy[0], fit_xy[1][:, :2], fit_xy[2], smoothing.horizontal_m),
         "z": _smooth(u, xyz[:, 2], w, smoothing.vertical_m),
         "bank": _smooth(u, per_point["bank"], w, smoothing.bank_m),
         "wl": _smooth(u, per_point["wl"], w, smoothing.width_m),
         "wr": _smooth(u, per_point["wr"], w, smoothing.width_m),
     }
+
+
+END_INSET = 4.0  # the continuation starts this many filter lengths (λ^¼) inside each end
+END_PAD = 8.0  # and reaches this many beyond it: the natural end's pull falls below 0.5 %
+
+
+def _end_padding(
+    u: np.ndarray, xyz: np.ndarray, previous: dict[str, CubicSpline], wavelength_m: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(u, xyz, weights) with points added beyond both ends along the previous fit's
+    continuation (:func:`_continuation`), ``END_PAD`` filter lengths long: the spline's
+    natural end conditions (zero second derivative, i.e. no curvature) then act beyond
+    the road, which keeps its own plan curvature to its last metre. The filter length is
+    λ^¼ = wavelength / 2π (:func:`smoothing_spline`), 1 m at least; roads shorter than
+    four insets are left as they are."""
+    scale = max(wavelength_m / (2 * np.pi), 1.0)
+    inset, reach = END_INSET * scale, END_PAD * scale
+    if u[-1] - u[0] < 4 * inset:
+        return u, xyz, _spacing_weights(u)
+    step = max(min(float(np.median(np.diff(u))), 1.0), 0.05)
+    before, after = (_continuation(previous, u[0] + inset, -1.0, inset, reach, step),
+                     _continuation(previous, u[-1] - inset, 1.0, inset, reach, step))  # fmt: skip
+    u_pad = np.concatenate([u[0] - before[0][::-1], u, u[-1] + after[0]])
+    xyz_pad = np.concatenate([before[1][::-1], xyz, after[1]])
+    return u_pad, xyz_pad, _spacing_weights(u_pad)
+
+
+def _continuation(
+    fit: dict[str, CubicSpline], u_in: float, sign: float, inset: float, reach: float, step: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The fit continued from ``u_in``, an inset inside an end, in the direction ``sign``
+    (±1 in u): its curvature there and its rate (over the two insets behind) carried on to
+    the end, constant beyond (a clothoid into an arc: arcs and helices exactly), at the
+    grade there. Returns the points every ``step`` past the end up to ``reach``:
+    (distance past the end, points (k, 3))."""
+    f_xy, f_z = fit["xy"], fit["z"]
+    d1, z1 = f_xy.derivative(1)(u_in), float(f_z.derivative(1)(u_in))
+    speed = float(np.sqrt(d1 @ d1 + z1 * z1))  # |dP/du| (≈ 1: u is the previous fit's arc length)
+    kappa = _heading_rate(fit, u_in)
+    dkappa = sign * (kappa - _heading_rate(fit, u_in - 2 * sign * inset)) / (2 * inset)
+    # walking σ from u_in: heading rate sign κ + κ' min(σ, inset), at the grade of u_in
+    sig = np.arange(0.0, inset + reach + step, 0.25 * step)
+    ramp = np.minimum(sig, inset)
+    turn = sign * kappa * sig + dkappa * (0.5 * ramp**2 + inset * (sig - ramp))  # ∫ heading rate dσ
+    theta = np.arctan2(sign * d1[1], sign * d1[0]) + turn
+    grade = sign * z1 / speed
+    z = float(f_z(u_in)) + grade * sig
+    horizontal = np.sqrt(max(1 - grade**2, 0.0))
+    x0, y0 = f_xy(u_in)
+    x = x0 + cumulative_trapezoid(horizontal * np.cos(theta), sig, initial=0.0)
+    y = y0 + cumulative_trapezoid(horizontal * np.sin(theta), sig, initial=0.0)
+    keep = np.flatnonzero(sig > inset + 0.5 * step)[::4]
+    return sig[keep] - inset, np.column_stack([x[keep], y[keep], z[keep]])
+
+
+def _heading_rate(fit: dict[str, CubicSpline], u: float) -> float:
+    """dθ/dℓ of the fit at u: the plan heading's rate per metre of the 3D curve."""
+    d1, d2 = fit["xy"].derivative(1)(u), fit["xy"].derivative(2)(u)
+    z1 = float(fit["z"].derivative(1)(u))
+    h2 = float(d1 @ d1)
+    return float(d1[0] * d2[1] - d1[1] * d2[0]) / h2 / np.sqrt(h2 + z1 * z1)
 
 
 def _arc_length_table(

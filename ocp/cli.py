@@ -33,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="solve longer courses in overlapping windows of this length (0: one NLP)",
     )
     p.add_argument("--refine", type=int, default=0, metavar="ROUNDS", help="mesh refinement rounds")
+    p.add_argument("--max-iter", type=int, default=1000, help="IPOPT's iteration limit (default 1000)")
     p.add_argument("--multi-start", action="store_true", help="also solve from other guesses and compare")
     p.add_argument("--out", metavar="SOL.npz", help="save the solution (and SOL.json, SOL.csv)")
     p.add_argument("--plot", metavar="DIR", help="write the line, profiles and g-g usage figures")
@@ -60,7 +61,7 @@ def _solve(args: argparse.Namespace) -> int:
     options = OcpOptions(
         nodes=args.nodes, spacing_m=args.spacing_m, s_start_m=args.s_start_m, s_end_m=args.s_end_m,
         v0_mps=args.v0_mps, gg_margin_mps2=args.gg_margin_mps2, lateral_margin_m=args.lateral_margin_m,
-        fixed_line=fixed, window_m=args.window_m or None,
+        fixed_line=fixed, window_m=args.window_m or None, max_iter=args.max_iter,
     )  # fmt: skip
     say = (lambda msg: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
     say(f"[1/3] g-g envelope for {args.preset} (cached after the first build)")

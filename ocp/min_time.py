@@ -181,7 +181,7 @@ def solve_min_time(
         return _solve_in_windows(road, rider, options, exact, s, warm_start, progress)
     t_start = time.perf_counter()
     n_nodes = len(s)
-    at = [road.interp(s, k) for k in _ROAD_PARAMETERS]
+    at = [road.interp(s, k) for k in ROAD_PARAMETERS]
     wl, wr, line, band = _lateral_bounds(road, s, options)
     if line is not None:
         options = replace(options, n0_m=float(line[0]), chi0_rad=None)
@@ -243,7 +243,20 @@ def solve_min_time(
     )
 
 
-_ROAD_PARAMETERS = ("omega_x", "omega_y", "omega_z", "pitch_rad", "bank_rad")
+#: The road at a node, as the NLP reads it (:data:`descent_env.dynamics.ROAD_POINT`).
+ROAD_PARAMETERS = dyn.ROAD_POINT
+
+
+def node_dynamics(n, chi, v, ax, ay, p_node):
+    """The state equations (d/ds of n, χ, v, t) and the loads (g_x, g_y, g_z, a_z) at a
+    node, as CasADi expressions of the state, the controls and the node's road
+    ``p_node`` (:data:`ROAD_PARAMETERS`): the shared formulas of :mod:`descent_env.dynamics`."""
+    pitch, bank, ox, oy, oz, dox, doz = (p_node[k] for k in range(len(ROAD_PARAMETERS)))
+    c, sn = ca.cos(chi), ca.sin(chi)
+    rho, ce, se = dyn.contact_sc(n, ox, oz)  # (the cores directly: each shared term built once)
+    rates = dyn.state_derivatives_sc(c, sn, v, ax, ay, ox, oz, rho, ce, se)
+    gravity = dyn.gravity_driving_sc(ca.sin(pitch), ca.cos(pitch), ca.sin(bank), ca.cos(bank), c, sn, ce, se)
+    return rates, (*gravity, dyn.normal_acceleration_sc(n, c, sn, v, ox, oy, oz, dox, doz, rho))
 
 
 _NLPS: dict[tuple, ca.Function] = {}
@@ -268,8 +281,8 @@ def _nlp(env: Envelope, n_nodes: int, options: OcpOptions, road: np.ndarray) -> 
 
 def _build_nlp(env: Envelope, n_nodes: int, margin_mps2: float, rate_weight: float, max_iter: int, tol: float,
                verbose: bool, p: ca.SX | ca.DM) -> ca.Function:  # fmt: skip
-    """The NLP on ``n_nodes`` nodes on the road p = (Ω_x, Ω_y, Ω_z, ϑ, γ at the nodes, the
-    node spacings): numbers, or a symbol (then the NLP's parameter).
+    """The NLP on ``n_nodes`` nodes on the road p = (:data:`ROAD_PARAMETERS` at the nodes,
+    the node spacings): numbers, or a symbol (then the NLP's parameter).
 
     One node's state equations and envelope constraints are a small function, mapped over
     the nodes. With numbers (one solve) the NLP is an MX graph of that map: CasADi derives
@@ -277,23 +290,22 @@ def _build_nlp(env: Envelope, n_nodes: int, margin_mps2: float, rate_weight: flo
     IPOPT evaluations about 1.7 times slower (l218-like: 1.4 s in all instead of 2.7 s).
     With a symbol (windows: built once, solved many times) the map is inlined into SX,
     slower to build and fastest to evaluate."""
-    x5, p5 = ca.SX.sym("x", 5), ca.SX.sym("p", 5)
+    x5, p_node = ca.SX.sym("x", 5), ca.SX.sym("p", len(ROAD_PARAMETERS))
     n, chi, v, ax, ay = x5[0], x5[1], x5[2] * V_SCALE, x5[3] * A_SCALE, x5[4] * A_SCALE
-    ox, oy, oz, pitch, bank = (p5[k] for k in range(5))
-    dn, dchi, dv, dt = dyn.state_derivatives(n, chi, v, ax, ay, oz, xp=ca)
-    gx, gy, gz = dyn.gravity_driving(pitch, bank, chi, xp=ca)
-    az = dyn.normal_acceleration(v, chi, n, ox, oy, oz, xp=ca)
+    (dn, dchi, dv, dt), (gx, gy, gz, az) = node_dynamics(n, chi, v, ax, ay, p_node)
     g_shape, g_power = env.casadi_function(margin_mps2)(ax, ay, v, gx, gy, gz, az)
     node = ca.Function(
-        "node", [x5, p5], [ca.vertcat(dn, dchi, dv / V_SCALE, dt), ca.vertcat(g_shape, g_power)]
+        "node", [x5, p_node], [ca.vertcat(dn, dchi, dv / V_SCALE, dt), ca.vertcat(g_shape, g_power)],
+        {"cse": True},
     )
 
     sym = ca.SX if isinstance(p, ca.SX) else ca.MX
+    k = len(ROAD_PARAMETERS)
     x = sym.sym("x", 5 * n_nodes)  # n, χ, v/V_SCALE, a_x/g, a_y/g: each over all nodes
     states = ca.reshape(x, n_nodes, 5).T  # (5, nodes)
-    road = ca.reshape(p[: 5 * n_nodes], n_nodes, 5).T
-    h = ca.reshape(p[5 * n_nodes :], 1, n_nodes - 1)
-    rates, g_gg = node.map(n_nodes)(states, road)
+    road = ca.reshape(p[: k * n_nodes], n_nodes, k).T
+    h = ca.reshape(p[k * n_nodes :], 1, n_nodes - 1)
+    rates, g_gg = node.map(n_nodes, "thread", 2)(states, road)
 
     def trapezoid(f):  # rows of f (k, nodes) integrated over each interval: (k, nodes − 1)
         return 0.5 * ca.repmat(h, f.shape[0], 1) * (f[:, :-1] + f[:, 1:])

@@ -11,7 +11,7 @@ from descent_env.envelope import Envelope
 from descent_env.loads import Loads
 from descent_env.render import _pyplot, draw_gg, road_edges, save_figure
 from descent_env.road import Road
-from ocp.solution import Solution, node_loads
+from ocp.solution import Solution
 
 
 def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envelope | None = None,
@@ -67,7 +67,7 @@ def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envel
         sc = ax.scatter(sol.ay_mps2, sol.ax_mps2, c=sol.s_m, s=4, cmap="plasma")
         fig.colorbar(sc, ax=ax, label="s [m]")
         for i in np.unique(np.linspace(0, sol.nodes - 1, 5).astype(int)):
-            loads = node_loads(road, sol.s_m[i], sol.n_m[i], sol.chi_rad[i], sol.v_mps[i])
+            loads = Loads.at(road, sol.s_m[i], sol.n_m[i], sol.chi_rad[i], sol.v_mps[i])
             loads = Loads(*(float(getattr(loads, k)) for k in ("v_mps", "g_x", "g_y", "g_z", "a_z")))
             _, bx, by = envelope.boundary(loads, 360, sol.margin_mps2)
             draw_gg(ax, bx, by, f"s = {sol.s_m[i]:.0f} m", lw=0.8, alpha=0.7)
@@ -139,3 +139,25 @@ def plot_loss_split(rows: list[dict], path: str | Path, title: str = "") -> Path
     ax.grid(alpha=0.3, axis="y")
     ax.set_title(title)
     return save_figure(fig, path)
+
+
+def plot_ride_gg(road: Road, analysis, envelope: Envelope, path: str | Path, title: str = "") -> Path:
+    """A run's g-g diagram the thesis's way (a_y across, a_x up): the rider's points (from
+    the inverse dynamics of the estimated path, coloured by the share of the grip used
+    under each point's own loads, :attr:`RiderGG.usage`), the optimum's in grey, and the envelope at the run's
+    lowest and highest speed on the road's mean grade there."""
+    plt = _pyplot()
+    a, gg = analysis, analysis.gg
+    fig, ax = plt.subplots(figsize=(7, 7), constrained_layout=True)
+    ax.scatter(a.free.ay_mps2, a.free.ax_mps2, s=3, c="0.6", label="optimum")
+    sc = ax.scatter(gg.ay_mps2, gg.ax_mps2, s=6, c=gg.usage, cmap="inferno_r", vmin=0.0, vmax=1.0,
+                    label="rider (estimate)")  # fmt: skip
+    fig.colorbar(sc, ax=ax, label="share of the grip used (power limit left out)")
+    pitch = float(np.mean(road.interp(gg.s_m, "pitch_rad")))
+    for v, colour in ((float(a.rider.v_mps.min()), "tab:blue"), (float(a.rider.v_mps.max()), "tab:green")):
+        _, bx, by = envelope.boundary(Loads.on_road(v, pitch), 360)
+        label = f"envelope at {3.6 * v:.0f} km/h, grade {100 * np.tan(pitch):.1f} %"
+        draw_gg(ax, bx, by, label, lw=1.0, color=colour)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title(title or f"{road.name}: g-g usage")
+    return save_figure(fig, path, dpi=110)

@@ -22,9 +22,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from descent_env.dynamics import path_forces
 from descent_env.envelope import Envelope
+from descent_env.loads import Loads
 from descent_env.params import RiderBike
-from descent_env.ride import RideOnRoad, Run
+from descent_env.ride import RideOnRoad, Run, plan_to_road
 from descent_env.road import Road
 from descent_env.road_fit import lowpass
 from ocp.min_time import OcpOptions, node_grid, solve_min_time
@@ -104,6 +106,59 @@ def rider_profile(
     return RiderProfile(s_m, t, v, line, error, float(np.mean(clipped)))
 
 
+@dataclass(frozen=True)
+class RiderGG:
+    """What the rider's estimated path asked of the tyres over the run: the accelerations in
+    the driving frame (inverse dynamics of the path, :func:`descent_env.dynamics.path_forces`)
+    and the share of the tyres' grip they used under the road's loads there
+    (:meth:`Envelope.grip_usage`: 1 = on the envelope's edge; the power limit left out)."""
+
+    s_m: np.ndarray
+    ax_mps2: np.ndarray
+    ay_mps2: np.ndarray
+    usage: np.ndarray
+
+
+def rider_gg(road: Road, envelope: Envelope, mapped: RideOnRoad, run: Run,
+             fit: ProfileFit = ProfileFit()) -> RiderGG:  # fmt: skip
+    """The rider's accelerations and grip usage over the run, from the fixes: their plan
+    positions smoothed in time (half gain at ``fit.speed_wavelength_s``, as the speed of
+    :func:`rider_profile`), put on the road as (s, n)(t), smoothed again, differentiated
+    analytically and run backwards through the model (:func:`path_forces`). As sharp as
+    the fixes allow: 1 Hz consumer GPS blurs the peaks over a few seconds, and a fix's
+    metres of error become m/s² in a tight bend, which reads as grip used beyond 1."""
+    near = np.flatnonzero(np.abs(mapped.t_s - 0.5 * (run.t_start_s + run.t_end_s))
+                          <= 0.5 * run.time_s + fit.speed_wavelength_s)  # fmt: skip
+    t_all, inverse = np.unique(mapped.t_s[near], return_inverse=True)
+    xy = np.column_stack([np.bincount(inverse, mapped.xy_m[near, k]) / np.bincount(inverse) for k in (0, 1)])
+    t = np.linspace(run.t_start_s, run.t_end_s, max(int(10 * run.time_s), 50))
+    s, n, _ = plan_to_road(road, lowpass(t_all, xy, fit.speed_wavelength_s)(t))
+    s_fit, n_fit = lowpass(t, s, fit.speed_wavelength_s), lowpass(t, n, fit.speed_wavelength_s)
+    s, n = s_fit(t), n_fit(t)
+    f = path_forces(road, s, s_fit(t, 1), s_fit(t, 2), n, n_fit(t, 1), n_fit(t, 2))
+    loads = Loads.at(road, s, n, f["chi_rad"], f["v_mps"])
+    return RiderGG(s, f["ax_mps2"], f["ay_mps2"], envelope.grip_usage(f["ax_mps2"], f["ay_mps2"], loads))
+
+
+USAGE_PERCENTILE = 90  # a corner's usage: exceeded over a tenth of it (a peak would be the noise's)
+
+
+def usage_by_segment(s_m: np.ndarray, usage: np.ndarray, segments: list[tuple[str, float, float]]) -> list:
+    """Per segment: the share of the envelope (or grip) used over its busiest tenth (the 90th
+    percentile: robust to the spikes that differentiating a measured path makes) and on
+    average."""
+    rows = []
+    for name, a, b in segments:
+        u = usage[(s_m >= a) & (s_m <= b)]
+        u = np.where(np.isfinite(u), u, np.nan)  # (inf: an estimate that lifts the rider off the road)
+        rows.append({"segment": name, "grip_usage_p90": _p90(u), "mean_grip_usage": float(np.nanmean(u))})
+    return rows
+
+
+def _p90(usage: np.ndarray) -> float:
+    return float(np.nanpercentile(np.where(np.isfinite(usage), usage, np.nan), USAGE_PERCENTILE))
+
+
 def corner_segments(road: Road, s_start_m: float, s_end_m: float) -> list[tuple[str, float, float]]:
     """One segment per corner (a stretch with radius < 100 m), cut halfway between corners."""
     s = np.arange(s_start_m, s_end_m, 1.0)
@@ -153,6 +208,9 @@ class RunAnalysis:
     fixed: Solution
     segments: list[tuple[str, float, float]]
     line_tolerance_m: float
+    gg: RiderGG
+    road: Road
+    envelope: Envelope
 
     @property
     def converged(self) -> bool:
@@ -181,15 +239,25 @@ class RunAnalysis:
             )
         return rows
 
+    @property
+    def optimal_grip_usage(self) -> np.ndarray:
+        """The free optimum's grip usage (as the rider's: the power limit left out)."""
+        f = self.free
+        loads = Loads.at(self.road, f.s_m, f.n_m, f.chi_rad, f.v_mps)
+        return self.envelope.grip_usage(f.ax_mps2, f.ay_mps2, loads, f.margin_mps2)
+
     def corner_table(self) -> list[dict]:
-        """Brake and minimum-speed points per corner: the rider against the free optimum."""
+        """Brake and minimum-speed points and the grip used per corner: the rider against
+        the free optimum."""
         rider = braking(self.rider.s_m, self.rider.v_mps, self.segments)
         opt = braking(self.free.s_m, self.free.v_mps, self.segments)
+        rider_use = usage_by_segment(self.gg.s_m, self.gg.usage, self.segments)
+        opt_use = usage_by_segment(self.free.s_m, self.optimal_grip_usage, self.segments)
         return [
             {"segment": r["segment"]}
-            | {f"rider_{k}": v for k, v in r.items() if k != "segment"}
-            | {f"optimal_{k}": v for k, v in o.items() if k != "segment"}
-            for r, o in zip(rider, opt, strict=True)
+            | {f"rider_{k}": v for k, v in (r | ru).items() if k != "segment"}
+            | {f"optimal_{k}": v for k, v in (o | ou).items() if k != "segment"}
+            for r, o, ru, ou in zip(rider, opt, rider_use, opt_use, strict=True)
         ]
 
     def summary(self) -> dict[str, object]:
@@ -206,6 +274,8 @@ class RunAnalysis:
             "optimal_status": self.free.status,
             "fixed_line_status": self.fixed.status,
             "converged": self.converged,
+            "grip_usage_p90": round(_p90(self.gg.usage), 3),
+            "optimal_grip_usage_p90": round(_p90(self.optimal_grip_usage), 3),
             "line_estimate": {
                 "fix_error_rms_m": round(self.rider.line_error_m, 2),
                 "off_road_share": round(self.rider.clipped_share, 3),
@@ -253,4 +323,6 @@ def analyse_run(
     else:
         fixed_opts = replace(base, fixed_line=(profile.s_m, profile.n_m))
     fixed = solve_min_time(road, rider, fixed_opts, env)
-    return RunAnalysis(run, v0, profile, free, fixed, segments or corner_segments(road, start_m, end_m), tol)
+    segments = segments or corner_segments(road, start_m, end_m)
+    gg = rider_gg(road, env, mapped, run, fit)
+    return RunAnalysis(run, v0, profile, free, fixed, segments, tol, gg, road, env)

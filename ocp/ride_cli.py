@@ -70,7 +70,7 @@ def _analyse(args: argparse.Namespace) -> int:
     out = {"ride": args.ride, "road": road.name, "start_m": start, "end_m": end, "preset": args.preset}
     out["runs"] = rows
     if args.out:
-        from ocp.plots import plot_loss_split, plot_run_analysis
+        from ocp.plots import plot_loss_split, plot_ride_gg, plot_run_analysis
 
         folder = Path(args.out)
         folder.mkdir(parents=True, exist_ok=True)
@@ -83,6 +83,8 @@ def _analyse(args: argparse.Namespace) -> int:
         ]
         for i, a in enumerate(analyses, 1):
             files.append(plot_run_analysis(road, a, folder / f"run_{i:02d}.png", f"{road.name}, run {i}"))
+            gg_title = f"{road.name}, run {i}: grip used, 90th percentile {rows[i - 1]['grip_usage_p90']:.2f}"
+            files.append(plot_ride_gg(road, a, env, folder / f"run_{i:02d}_gg.png", gg_title))
         out["files"] = [str(f) for f in files]
         (folder / "analysis.json").write_text(json.dumps(out, indent=2))
     if args.json:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from descent_env.dynamics import s_dot
 from descent_env.envelope import Envelope
 from descent_env.loads import Loads
 from descent_env.params import RiderBike
@@ -41,14 +42,6 @@ def corner_speeds(s_m: np.ndarray, omega_z: np.ndarray, v_mps: np.ndarray) -> li
             }
         )
     return out
-
-
-def node_loads(road: Road, s_m, n_m, chi_rad, v_mps) -> Loads:
-    """The road's loads on the rider at states (s, n, χ, v) (arrays or scalars)."""
-    at = {k: road.interp(s_m, k) for k in ("pitch_rad", "bank_rad", "omega_x", "omega_y", "omega_z")}
-    return Loads.on_road(
-        v_mps, at["pitch_rad"], at["bank_rad"], chi_rad, n_m, at["omega_x"], at["omega_y"], at["omega_z"]
-    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,13 +90,11 @@ class Solution:
         objective_s: float | None = None,
         qss_time_s: float | None = None,
     ) -> Solution:
-        from descent_env.dynamics import s_dot
-
         oz = road.interp(s_m, "omega_z")
-        inv = 1.0 / s_dot(v_mps, chi_rad, n_m, oz)
+        inv = 1.0 / s_dot(v_mps, chi_rad, n_m, road.interp(s_m, "omega_x"), oz)
         t = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(s_m) * (inv[1:] + inv[:-1]))])
         world = road.world(s_m, n_m)
-        loads = node_loads(road, s_m, n_m, chi_rad, v_mps)
+        loads = Loads.at(road, s_m, n_m, chi_rad, v_mps)
         usage = envelope.usage(ax_mps2, ay_mps2, loads, margin_mps2)
         segs = tuple((g.name, g.s_start_m, g.s_end_m) for g in road.segments)
         extra = {k: v for k, v in (("objective_s", objective_s), ("qss_time_s", qss_time_s)) if v is not None}

@@ -52,7 +52,31 @@ def test_seeded_determinism_and_pickling(envelopes) -> None:
     np.testing.assert_array_equal(clone.step(a)[0], env.step(a)[0])
 
 
-def test_trajectory_equals_an_independent_ode_integration(envelopes) -> None:
+def test_full_power_holds_the_analytic_terminal_speed(envelopes, tmp_path) -> None:
+    # a straight 3 % ramp: at full throttle the envelope's power limit and drag alone set
+    # the speed, P/(m v) + g sin ϑ = k v² (friction is far from binding)
+    from descent_env.params import RiderBike
+    from descent_env.road_io import write_tum_ribbon
+    from descent_env.road_synthetic import build_road, straight
+    from tests.descent_env.test_qss import terminal_speed
+
+    rider, grade = RiderBike(), 0.03
+    v_star = terminal_speed(rider, grade)
+    road = build_road([straight(400.0)], name="ramp", grade_profile=[(0, grade)], spacing_m=1.0)
+    write_tum_ribbon(road, tmp_path / "ramp.csv")
+    for v0 in (v_star, v_star - 4.0):
+        env = make(road=str(tmp_path / "ramp.csv"), v0_mps=v0, preview_m=(0.0, 50.0)).unwrapped
+        env.reset(seed=0)
+        speeds = [env.step(np.array([1.0, 0.0], dtype=np.float32))[4]["v_mps"] for _ in range(150)]
+        if v0 == v_star:
+            np.testing.assert_allclose(speeds, v_star, rtol=1e-9)
+        else:
+            assert np.all(np.diff(speeds) > 0) and v_star - 1.0 < speeds[-1] < v_star
+
+
+def test_rk4_steps_equal_an_adaptive_integration_of_the_same_equations(envelopes) -> None:
+    """Plumbing of the integrator: the env's RK4 over Δs against scipy's adaptive solver of
+    the same state equations (their physics is held to world coordinates in test_dynamics)."""
     env = make().unwrapped
     env.reset(seed=0)
     road = env.road
@@ -65,7 +89,8 @@ def test_trajectory_equals_an_independent_ode_integration(envelopes) -> None:
         ax, ay = info["applied_mps2"]
 
         def rhs(si, yi, ax=ax, ay=ay):
-            return dyn.state_derivatives(yi[0], yi[1], yi[2], ax, ay, road.interp(si, "omega_z"))
+            return dyn.state_derivatives(yi[0], yi[1], yi[2], ax, ay, road.interp(si, "omega_x"),
+                                         road.interp(si, "omega_z"))  # fmt: skip
 
         sol = solve_ivp(rhs, (s, info["s_m"]), y, rtol=1e-11, atol=1e-11)
         y, s = sol.y[:, -1], info["s_m"]
@@ -220,8 +245,9 @@ def test_heading_scale_only_rescales_the_heading_entry(envelopes) -> None:
         make(heading_scale_rad=0.0)
 
 
-def test_native_vector_env_equals_sync_vector_env(envelopes) -> None:
-    kwargs = {"random_start": True, "mu_range": (0.6, 0.9)}
+@pytest.mark.parametrize("noise", [0.0, 0.3])
+def test_native_vector_env_equals_sync_vector_env(envelopes, noise) -> None:
+    kwargs = {"random_start": True, "mu_range": (0.6, 0.9), "preview_noise": noise}
     sync = gym.make_vec("descent_env/Descent-v0", num_envs=4, vectorization_mode="sync", **kwargs)
     native = gym.make_vec(
         "descent_env/Descent-v0", num_envs=4, vectorization_mode="vector_entry_point", **kwargs

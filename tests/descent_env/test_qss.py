@@ -45,3 +45,21 @@ def test_braking_into_the_hairpin_is_feasible(envelopes) -> None:
     assert q.v_mps[hairpin].max() <= q.v_lateral_limit_mps[hairpin].max() + 1e-9
     assert q.ax_mps2.min() < -3.0  # it brakes hard before the hairpin
     assert q.v_mps[q.s_m < 1400].max() > 1.4 * q.v_mps[hairpin].min()
+
+
+def terminal_speed(rider: RiderBike, grade: float) -> float:
+    """The speed at which full power balances drag down a grade: P/(m v) + g sin ϑ = k v²."""
+    k = 0.5 * rider.air_density_kgpm3 * rider.cda_m2 / rider.mass_kg
+    roots = np.roots([k, 0.0, -GRAVITY_MPS2 * np.sin(np.arctan(grade)), -rider.max_power_w / rider.mass_kg])
+    return float(max(r.real for r in roots if abs(r.imag) < 1e-9))
+
+
+def test_full_power_holds_the_analytic_terminal_speed(envelopes) -> None:
+    # friction is far from binding here: only the power limit and drag set the top speed
+    rider, grade = RiderBike(), 0.03
+    v_star = terminal_speed(rider, grade)
+    road = build_road([straight(400.0)], name="ramp", grade_profile=[(0, grade)], spacing_m=1.0)
+    q = qss_profile(road, envelopes["optimal"].with_rider(rider), v0_mps=v_star, v_max_mps=60.0)
+    np.testing.assert_allclose(q.v_mps[:-20], v_star, rtol=1e-6)  # (free at the end: not braking)
+    q = qss_profile(road, envelopes["optimal"].with_rider(rider), v0_mps=v_star - 4.0, v_max_mps=60.0)
+    assert v_star - 4.0 < q.v_mps[200] < v_star and np.all(np.diff(q.v_mps) > 0)

@@ -116,3 +116,38 @@ def test_densifies_a_two_point_straight() -> None:
     assert road.length_m == pytest.approx(np.hypot(100, 5))
     np.testing.assert_allclose(road.pitch_rad, np.arctan2(5, 100), atol=1e-9)
     np.testing.assert_allclose(road.omega_z, 0, atol=1e-9)
+
+
+# ---------------------------------------------------------------------- the ends
+def _arc_points(radius: float, turn_rad: float, n: int, grade: float = 0.0) -> np.ndarray:
+    phi = np.linspace(0, turn_rad, n)
+    return np.column_stack([radius * np.sin(phi), radius * (1 - np.cos(phi)), -grade * radius * phi])
+
+
+@pytest.mark.parametrize("smoothing", [Smoothing(), Smoothing(horizontal_m=0.0, vertical_m=0.0)])
+def test_an_exact_arc_keeps_its_radius_to_both_ends(smoothing) -> None:
+    # 270° of R = 30 m in 600 points, cut mid-bend at both ends: the radius from end to end
+    road = fit_ribbon(_arc_points(30.0, 1.5 * np.pi, 600), name="arc", source="test", smoothing=smoothing)
+    np.testing.assert_allclose(1 / road.omega_z, 30.0, rtol=5e-3)
+    assert road.length_m == pytest.approx(1.5 * np.pi * 30.0, rel=3e-4)
+
+
+def test_a_helix_keeps_its_curvature_grade_and_no_bank_to_both_ends() -> None:
+    radius, grade = 25.0, 0.08
+    road = fit_ribbon(_arc_points(radius, 1.25 * np.pi, 500, grade), name="helix", source="test")
+    # a helix: plan curvature 1/R per horizontal metre, so θ' = cos ϑ / R per metre of road
+    pitch = np.arctan(grade)
+    np.testing.assert_allclose(road.dheading_radpm, np.cos(pitch) / radius, rtol=5e-3)
+    np.testing.assert_allclose(road.pitch_rad, pitch, atol=2e-4)
+    np.testing.assert_allclose(road.dpitch_radpm, 0.0, atol=2e-4)
+
+
+def test_a_clothoid_cut_mid_bend_keeps_its_curvature_rate_to_both_ends() -> None:
+    from descent_env.road_synthetic import build_road, clothoid
+
+    full = build_road([clothoid(100.0, 0.0, 1 / 30.0)], name="clothoid", spacing_m=0.1)
+    cut = (full.s_m >= 25.0) & (full.s_m <= 75.0)  # curvature 1/120 .. 1/40 1/m
+    xyz = np.column_stack([full.x_m, full.y_m, full.z_m])[cut]
+    road = fit_ribbon(xyz, name="cut clothoid", source="test")
+    truth = (25.0 + road.s_m) / 100.0 / 30.0
+    np.testing.assert_allclose(road.omega_z, truth, rtol=0, atol=0.012 * truth.max())

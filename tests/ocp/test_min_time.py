@@ -97,9 +97,7 @@ def test_l218_solution_passes_independent_checks(l218_solution, envelopes) -> No
     assert sol.converged, sol.status
     # the exact envelope at every node, through the numpy query (the OCP used a rounded,
     # never larger one)
-    from ocp.solution import node_loads
-
-    loads = node_loads(road, sol.s_m, sol.n_m, sol.chi_rad, sol.v_mps)
+    loads = Loads.at(road, sol.s_m, sol.n_m, sol.chi_rad, sol.v_mps)
     exact = envelopes["optimal"].usage(sol.ax_mps2, sol.ay_mps2, loads)
     assert exact.max() <= 1 + 1e-6
     assert (exact <= sol.usage + 1e-9).all()
@@ -111,7 +109,8 @@ def test_l218_solution_passes_independent_checks(l218_solution, envelopes) -> No
     def rhs(s, y):
         n, chi, v, _ = y
         ax, ay = np.interp(s, sol.s_m, sol.ax_mps2), np.interp(s, sol.s_m, sol.ay_mps2)
-        return list(dyn.state_derivatives(n, chi, v, ax, ay, road.interp(s, "omega_z")))
+        ox, oz = road.interp(s, "omega_x"), road.interp(s, "omega_z")
+        return list(dyn.state_derivatives(n, chi, v, ax, ay, ox, oz))
 
     y0 = [sol.n_m[0], sol.chi_rad[0], sol.v_mps[0], 0.0]
     ode = solve_ivp(rhs, (sol.s_m[0], sol.s_m[-1]), y0, rtol=1e-9, atol=1e-9, max_step=1.0)
@@ -298,3 +297,16 @@ def test_windows_report_the_window_that_failed(envelopes) -> None:
         solve_min_time(
             road, RiderBike(), replace(options, window_overlap_m=200.0), envelope=envelopes["optimal"]
         )
+
+
+def test_full_power_holds_the_analytic_terminal_speed(envelopes) -> None:
+    from tests.descent_env.test_qss import terminal_speed
+
+    rider, grade, length = RiderBike(), 0.03, 300.0
+    v_star = terminal_speed(rider, grade)
+    road = build_road([straight(length)], name="ramp", grade_profile=[(0, grade)], width_left_m=2,
+                      width_right_m=2)  # fmt: skip
+    sol = solve_min_time(road, rider, OcpOptions(spacing_m=2.0, v0_mps=v_star), envelope=envelopes["optimal"])
+    assert sol.converged, sol.status
+    np.testing.assert_allclose(sol.v_mps, v_star, rtol=1e-5)
+    assert sol.time_s == pytest.approx(length / v_star, rel=1e-5)

@@ -51,6 +51,13 @@ def test_a_rider_on_the_optimum_loses_nothing(envelopes) -> None:
     inner = (a.rider.s_m > 25) & (a.rider.s_m < 195)
     truth_v = np.interp(a.rider.s_m, sol.s_m, sol.v_mps)
     assert np.abs(a.rider.v_mps - truth_v)[inner].max() < 1.0  # braking onsets blurred over ~2 s
+    # the g-g usage of the rider's path (inverse dynamics of the estimate): the optimum's own,
+    # on the edge in the corners, blurred as the speed and line estimates are
+    for c in summary["corners"]:
+        assert c["optimal_grip_usage_p90"] == pytest.approx(1.0, abs=1e-3)
+        assert 0.85 < c["rider_grip_usage_p90"] < 1.2
+    truth_use = np.interp(a.gg.s_m, a.free.s_m, a.optimal_grip_usage)
+    assert np.median(np.abs(a.gg.usage - truth_use)) < 0.12
 
 
 def test_braking_points_of_a_known_profile() -> None:
@@ -99,6 +106,9 @@ def test_redebus_runs_analysed(tmp_path, capsys: pytest.CaptureFixture[str]) -> 
     with (tmp_path / "corners.csv").open() as f:
         assert len(list(csv.DictReader(f))) == 22
     assert (tmp_path / "loss_split.png").stat().st_size > 0 and (tmp_path / "run_11.png").exists()
+    assert (tmp_path / "run_11_gg.png").stat().st_size > 0
+    # 1 Hz fixes up to 14 m off a 5 m road: the grip estimates scatter about the edge
+    assert all(0.5 < r["grip_usage_p90"] < 4.0 for r in out["runs"])
 
 
 def test_ride_without_a_run_is_a_clear_error(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:

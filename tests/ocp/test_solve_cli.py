@@ -43,3 +43,10 @@ def test_solve_fixed_line_file(envelopes, tmp_path, capsys: pytest.CaptureFixtur
 def test_solve_reports_failure(envelopes, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["solve", "l218-like", "--lateral-margin-m", "4"]) == 2
     assert "narrower than the lateral margins" in capsys.readouterr().err
+
+
+def test_solve_exits_1_when_ipopt_does_not_converge(envelopes, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["solve", "l218-like", *SEGMENT, "--max-iter", "2", "--json"]) == 1
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["converged"] is False
+    assert "did not converge" in captured.err and "not an optimum" in captured.err
