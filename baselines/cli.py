@@ -8,8 +8,8 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-from descent_env.params import PRESETS, preset
-from descent_env.roads import BUNDLED
+from descent_env.physics.params import PRESETS, preset
+from descent_env.road.bundled import BUNDLED
 
 _ROAD_HELP = f"bundled name ({', '.join(BUNDLED)}) or a road file"
 

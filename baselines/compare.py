@@ -74,9 +74,9 @@ def compare(
 
 def plot_compare(env: DescentEnv, optimum, traces: dict[str, dict], folder: Path) -> list[Path]:
     """speed.png (v against s), line.png (n against s between the edges), usage.png."""
-    from descent_env.render import _pyplot, save_figure
+    from descent_env.figures import pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     road = env.road
     paths = []
     for name, key, label in (

@@ -4,12 +4,12 @@ for, and ``reset()`` after each ``env.reset`` (the rider may have been drawn ane
 Specs for :func:`make_controller` (and the CLI's ``--controller``):
 
 - ``heuristic``: follow the centerline at a cautious curvature speed
-  (:class:`~descent_env.heuristic.CenterlineController`);
+  (:class:`~descent_env.controllers.heuristic.CenterlineController`);
 - ``line`` / ``line:DELTA``: the map's minimum-curvature line at its quasi-steady speed,
   with a g-g margin of DELTA m/s² (default 0.3), replayed with feedback
-  (:class:`~descent_env.heuristic.LineController`): a planner without optimal control;
+  (:class:`~descent_env.controllers.heuristic.LineController`): a planner without optimal control;
 - ``ocp``: the OCP solved for the env's nominal rider and start, replayed with light
-  feedback on n and v (:class:`~descent_env.replay.ReplayController`). The bare optimum
+  feedback on n and v (:class:`~descent_env.controllers.replay.ReplayController`). The bare optimum
   rides on the road's and the envelope's edges, leaving the feedback no room, so this
   plan keeps :data:`REPLAY_MARGINS` (0.2 m, 0.2 m/s²; +0.2 % of time on l218-like);
   ``ocp:SOL.npz`` replays a saved Solution instead;
@@ -26,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from descent_env.controllers.heuristic import CenterlineController, LineController
+from descent_env.controllers.replay import ReplayController
 from descent_env.env import LINE_MARGIN_MPS2, DescentEnv
-from descent_env.heuristic import CenterlineController, LineController
-from descent_env.params import RiderBike
-from descent_env.replay import ReplayController
+from descent_env.physics.params import RiderBike
 
 REPLAY_MARGINS = (0.2, 0.2)  # (lateral m, g-g m/s²) added to the env's for a closed-loop replay
 
@@ -51,7 +51,7 @@ def solve_for_env(env: DescentEnv, rider: RiderBike | None = None, margins: tupl
         gg_margin_mps2=cfg.gg_margin_mps2 + margins[1],
         lateral_margin_m=cfg.lateral_margin_m + margins[0],
     )
-    sol = solve_min_time(env.map_road, rider, options, envelope=env._base_envelope.with_rider(rider))
+    sol = solve_min_time(env.map_road, rider, options, envelope=env.base_envelope.with_rider(rider))
     if not sol.converged:
         raise RuntimeError(
             f"OCP on {env.map_road.name} did not converge ({sol.status}); no optimum to replay"

@@ -22,7 +22,7 @@ def rollout(env: DescentEnv, controller, episodes: int = 1, seed: int = 0, trace
         if hasattr(controller, "reset"):
             controller.reset()
         total, clipped, steps = 0.0, 0, 0
-        s, n, v, ax, ay, usage = [info["s_m"]], [env._state[0]], [env._state[2]], [], [], []
+        s, n, v, ax, ay, usage = [info["s_m"]], [env.state[0]], [env.state[2]], [], [], []
         while True:
             obs, reward, terminated, truncated, info = env.step(controller(obs))
             total += reward

@@ -23,7 +23,7 @@ import numpy as np
 
 from baselines.executor import LocalExecutor
 from baselines.train import env_kwargs_from_json, env_kwargs_to_json
-from descent_env.params import RiderBike
+from descent_env.physics.params import RiderBike
 
 
 # ---------------------------------------------------------------------- workers
@@ -53,22 +53,6 @@ def rollout_task(task: dict) -> dict:
     except RuntimeError as e:  # e.g. an OCP to replay that did not converge
         return {**task, "error": str(e), "finish_rate": 0.0, "mean_time_s": None}
     return {**task, **summarise(rows)}
-
-
-def train_task(task: dict) -> dict:
-    from baselines.train import train
-
-    path = train(
-        task["road"],
-        task["algo"],
-        task["timesteps"],
-        task["seed"],
-        task["out"],
-        env_kwargs=env_kwargs_from_json(task.get("env_kwargs", {})),
-        progress_bar=False,
-        eval_road=task.get("eval_road", "procedural"),
-    )
-    return {**task, "model": str(path)}
 
 
 # ---------------------------------------------------------------------- helpers
@@ -245,9 +229,9 @@ def generalisation_study(
 
 # ---------------------------------------------------------------------- figures
 def _plot_margins(rows: list[dict], path: Path, road: str) -> None:
-    from descent_env.render import _pyplot, save_figure
+    from descent_env.figures import pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
     for m in sorted({r["lateral_margin_m"] for r in rows}):
         sub = sorted((r for r in rows if r["lateral_margin_m"] == m), key=lambda r: r["gg_margin_mps2"])
@@ -270,9 +254,9 @@ def _plot_margins(rows: list[dict], path: Path, road: str) -> None:
 
 
 def _plot_robustness(rows: list[dict], path: Path, road: str, plan_mu: float) -> None:
-    from descent_env.render import _pyplot, save_figure
+    from descent_env.figures import pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
     for label in dict.fromkeys(r["controller"] for r in rows):  # means over the surveys
         mus = sorted({r["mu"] for r in rows if r["controller"] == label})

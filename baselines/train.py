@@ -21,7 +21,7 @@ import numpy as np
 
 from baselines.hyperparams import VERSION, algo_defaults
 from baselines.vec_env import make_vec_env
-from descent_env.params import RiderBike
+from descent_env.physics.params import RiderBike
 
 META = "meta.json"
 #: the EnvConfig fields that lay out what an agent observes and what its actions mean
@@ -261,9 +261,9 @@ def plot_learning_curves(runs: list[str | Path], path: str | Path, optimum_s: fl
     of each run's ``progress.csv``, and the held-out evaluations where logged."""
     import csv
 
-    from descent_env.render import _pyplot, save_figure
+    from descent_env.figures import pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 5), constrained_layout=True)
     for run in runs:
         run = Path(run)

@@ -25,7 +25,7 @@ class DescentSB3VecEnv(VecEnv):
     """N riders (one road or a procedural pool), SB3's VecEnv API, same-step autoreset."""
 
     def __init__(self, num_envs: int = 8, seed: int | None = None, **env_kwargs: Any) -> None:
-        self.core = DescentVectorEnv(num_envs, **env_kwargs)
+        self.core = DescentVectorEnv(num_envs, autoreset_mode="SameStep", **env_kwargs)
         super().__init__(num_envs, self.core.single_observation_space, self.core.single_action_space)
         self._actions = np.zeros((num_envs, 2))
         self._returns = np.zeros(num_envs)
@@ -45,43 +45,32 @@ class DescentSB3VecEnv(VecEnv):
         self._actions = np.asarray(actions, dtype=float).reshape(self.num_envs, 2)
 
     def step_wait(self):
-        core, a = self.core, self._actions
-        if not np.isfinite(a).all():
+        if not np.isfinite(self._actions).all():
             raise ValueError("DescentSB3VecEnv.step: actions must be finite")
-        out = core._advance(a)
-        core._y, core._s = out["y"], out["s"]
-        core._steps += 1
-        terminated = out["crashed"] | out["stalled"] | out["finished"]
-        truncated = ~terminated & (core._steps >= core._max_steps)
+        obs, reward, terminated, truncated, info = self.core.step(self._actions)
         done = terminated | truncated
-        self._returns += out["reward"]
+        self._returns += reward
         self._lengths += 1
-        obs = core._obs()
-        infos: list[dict] = [
-            {
-                "t_s": float(core._y[i, 3]),
-                "finished": bool(out["finished"][i]),
-                "clipped": bool(out["clipped"][i]),
-            }
-            for i in range(self.num_envs)
-        ]
+        last = info.get("final_info", info)  # a finished rider's own last step
+        infos: list[dict] = []
+        for i in range(self.num_envs):
+            src = last if done[i] else info
+            infos.append({"t_s": float(src["t_s"][i]), "finished": bool(src["finished"][i]),
+                          "clipped": bool(src["clipped"][i])})  # fmt: skip
         for i in np.flatnonzero(done):
             infos[i].update(
-                terminal_observation=obs[i].copy(),
+                terminal_observation=info["final_obs"][i],
                 episode={
                     "r": float(self._returns[i]),
                     "l": int(self._lengths[i]),
                     "t": round(time.perf_counter() - self._t0, 6),
                 },
-                crashed=bool(out["crashed"][i]),
-                stalled=bool(out["stalled"][i]),
+                crashed=bool(last["crashed"][i]),
+                stalled=bool(last["stalled"][i]),
             )
             infos[i]["TimeLimit.truncated"] = bool(truncated[i])
-            core._reset_one(i)
             self._returns[i], self._lengths[i] = 0.0, 0
-        if done.any():
-            obs = core._obs()
-        return obs, out["reward"].astype(np.float32), done, infos
+        return obs, reward.astype(np.float32), done, infos
 
     def close(self) -> None:
         pass

@@ -19,12 +19,12 @@ import time
 
 import numpy as np
 
-from descent_env.envelope import Envelope
-from descent_env.gg_model import solve_boundary
-from descent_env.gg_table import build_table
-from descent_env.gg_verify import compare_with_nlp
-from descent_env.loads import Loads
-from descent_env.params import BRAKING_STRATEGIES, RiderBike
+from descent_env.envelope.build import build_table
+from descent_env.envelope.model import solve_boundary
+from descent_env.envelope.query import Envelope
+from descent_env.envelope.verify import compare_with_nlp
+from descent_env.physics.loads import Loads
+from descent_env.physics.params import BRAKING_STRATEGIES, RiderBike
 
 
 def rate(fn, n: int, repeat: int = 3) -> float:

@@ -19,11 +19,11 @@ import json
 import time
 from pathlib import Path
 
-from descent_env.envelope import Envelope
-from descent_env.params import RiderBike
-from descent_env.qss import qss_profile
-from descent_env.road_io import road_from_file
-from descent_env.roads import load_road
+from descent_env.envelope.query import Envelope
+from descent_env.physics.params import RiderBike
+from descent_env.planning.qss import qss_profile
+from descent_env.road.bundled import load_road
+from descent_env.road.files import road_from_file
 from ocp.min_time import OcpOptions, solve_min_time
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"

@@ -16,11 +16,11 @@ import time
 
 import numpy as np
 
-from descent_env.dynamics import gravity_road
-from descent_env.envelope import Envelope
-from descent_env.loads import Loads
-from descent_env.params import RiderBike
-from descent_env.roads import BUNDLED, load_road
+from descent_env.envelope.query import Envelope
+from descent_env.physics.dynamics import gravity_road
+from descent_env.physics.loads import Loads
+from descent_env.physics.params import RiderBike
+from descent_env.road.bundled import BUNDLED, load_road
 from ocp.min_time import OcpOptions, solve_min_time
 
 

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from descent_env.road_io import road_from_file
-from descent_env.roads import DATA_DIR
+from descent_env.road.bundled import DATA_DIR
+from descent_env.road.files import road_from_file
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
 TARGET_S = 1.0

@@ -8,7 +8,7 @@ each with the batched vector entry point (``gym.make_vec(..., vectorization_mode
 
 from gymnasium.envs.registration import register as _register
 
-from descent_env.roads import BUNDLED as _BUNDLED
+from descent_env.road.bundled import BUNDLED as _BUNDLED
 
 _register(
     id="descent_env/Descent-v0",

@@ -7,8 +7,8 @@ import json
 import sys
 from dataclasses import replace
 
-from descent_env.params import PRESETS, preset
-from descent_env.roads import BUNDLED, load_road
+from descent_env.physics.params import PRESETS, preset
+from descent_env.road.bundled import BUNDLED, load_road
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _solve(args: argparse.Namespace) -> int:
-    from descent_env.envelope import Envelope
+    from descent_env.envelope.query import Envelope
     from ocp.min_time import OcpOptions, multi_start, solve_refined
 
     road = load_road(args.road)
@@ -52,7 +52,7 @@ def _solve(args: argparse.Namespace) -> int:
     )
     fixed = None
     if args.fixed_line:
-        from descent_env.road_io import read_csv_columns
+        from descent_env.road.files import read_csv_columns
 
         cols = read_csv_columns(args.fixed_line)
         if "s_m" not in cols or "n_m" not in cols:

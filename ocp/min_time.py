@@ -3,7 +3,7 @@ sample.
 
 States (n, χ, v), controls (a_x, a_y), cost t = ∫ ds / ṡ. Direct collocation with the
 trapezoidal rule on a uniform grid in s; controls linear between nodes; the state
-equations from :mod:`descent_env.dynamics` (xp = casadi) and, at every node, the g-g
+equations from :mod:`descent_env.physics.dynamics` (xp = casadi) and, at every node, the g-g
 envelope's smooth constraint (:meth:`Envelope.casadi_function`) under the node's loads:
 gravity rotated into the driving frame and the normal acceleration of the 3D road.
 Exact derivatives through CasADi; IPOPT. Variables are scaled (v by 10 m/s, a by g).
@@ -23,11 +23,11 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-from descent_env import dynamics as dyn
-from descent_env.envelope import Envelope
-from descent_env.params import GRAVITY_MPS2, RiderBike
-from descent_env.qss import QssProfile, qss_profile
-from descent_env.road import Road
+from descent_env.envelope.query import Envelope
+from descent_env.physics import dynamics as dyn
+from descent_env.physics.params import GRAVITY_MPS2, RiderBike
+from descent_env.planning.qss import QssProfile, qss_profile
+from descent_env.road.ribbon import Road
 from ocp.solution import Solution
 
 V_SCALE = 10.0
@@ -243,14 +243,14 @@ def solve_min_time(
     )
 
 
-#: The road at a node, as the NLP reads it (:data:`descent_env.dynamics.ROAD_POINT`).
+#: The road at a node, as the NLP reads it (:data:`descent_env.physics.dynamics.ROAD_POINT`).
 ROAD_PARAMETERS = dyn.ROAD_POINT
 
 
 def node_dynamics(n, chi, v, ax, ay, p_node):
     """The state equations (d/ds of n, χ, v, t) and the loads (g_x, g_y, g_z, a_z) at a
     node, as CasADi expressions of the state, the controls and the node's road
-    ``p_node`` (:data:`ROAD_PARAMETERS`): the shared formulas of :mod:`descent_env.dynamics`."""
+    ``p_node`` (:data:`ROAD_PARAMETERS`): the shared formulas of :mod:`descent_env.physics.dynamics`."""
     pitch, bank, ox, oy, oz, dox, doz = (p_node[k] for k in range(len(ROAD_PARAMETERS)))
     c, sn = ca.cos(chi), ca.sin(chi)
     rho, ce, se = dyn.contact_sc(n, ox, oz)  # (the cores directly: each shared term built once)

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from descent_env.envelope import Envelope
-from descent_env.loads import Loads
-from descent_env.render import _pyplot, draw_gg, road_edges, save_figure
-from descent_env.road import Road
+from descent_env.envelope.query import Envelope
+from descent_env.figures import draw_gg, pyplot, road_edges, save_figure
+from descent_env.physics.loads import Loads
+from descent_env.road.ribbon import Road
 from ocp.solution import Solution
 
 
@@ -19,7 +19,7 @@ def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envel
     """Write line.png, profiles.png and (with an envelope) gg_usage.png into ``folder``."""
     from matplotlib.collections import LineCollection
 
-    plt = _pyplot()
+    plt = pyplot()
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -80,7 +80,7 @@ def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envel
 def plot_run_analysis(road: Road, analysis, path: str | Path, title: str = "") -> Path:
     """One run (a :class:`ocp.ride_analysis.RunAnalysis`): the lines over the road, the
     speed profiles of the rider and both optima, and the time gap to the optimum along s."""
-    plt = _pyplot()
+    plt = pyplot()
     a, r = analysis, analysis.rider
     fig = plt.figure(figsize=(13, 7), constrained_layout=True)
     grid = fig.add_gridspec(2, 2, width_ratios=(1, 1.4))
@@ -123,7 +123,7 @@ def plot_run_analysis(road: Road, analysis, path: str | Path, title: str = "") -
 
 def plot_loss_split(rows: list[dict], path: str | Path, title: str = "") -> Path:
     """Per run: the loss to the optimum, stacked as line choice and speed/braking."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 4.5), constrained_layout=True)
     k = np.arange(1, len(rows) + 1)
     line = np.array([r["line_loss_s"] for r in rows])
@@ -146,7 +146,7 @@ def plot_ride_gg(road: Road, analysis, envelope: Envelope, path: str | Path, tit
     the inverse dynamics of the estimated path, coloured by the share of the grip used
     under each point's own loads, :attr:`RiderGG.usage`), the optimum's in grey, and the envelope at the run's
     lowest and highest speed on the road's mean grade there."""
-    plt = _pyplot()
+    plt = pyplot()
     a, gg = analysis, analysis.gg
     fig, ax = plt.subplots(figsize=(7, 7), constrained_layout=True)
     ax.scatter(a.free.ay_mps2, a.free.ax_mps2, s=3, c="0.6", label="optimum")

@@ -1,6 +1,6 @@
 """Where a recorded rider loses time against the optimum (thesis §5.6, Zignoli et al. 2022).
 
-For each run found by :func:`descent_env.ride.find_runs`, three rides over the same course,
+For each run found by :func:`descent_env.rides.runs.find_runs`, three rides over the same course,
 all entering at the rider's measured speed through the start gate:
 
 * the rider: time against s from the fixes (linear between them, so the course time is
@@ -22,13 +22,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from descent_env.dynamics import path_forces
-from descent_env.envelope import Envelope
-from descent_env.loads import Loads
-from descent_env.params import RiderBike
-from descent_env.ride import RideOnRoad, Run, plan_to_road
-from descent_env.road import Road
-from descent_env.road_fit import lowpass
+from descent_env.envelope.query import Envelope
+from descent_env.physics.dynamics import path_forces
+from descent_env.physics.loads import Loads
+from descent_env.physics.params import RiderBike
+from descent_env.rides.runs import RideOnRoad, Run, plan_to_road
+from descent_env.road.fit import lowpass
+from descent_env.road.ribbon import Road
 from ocp.min_time import OcpOptions, node_grid, solve_min_time
 from ocp.solution import CORNER_RADIUS_M, Solution
 
@@ -109,7 +109,7 @@ def rider_profile(
 @dataclass(frozen=True)
 class RiderGG:
     """What the rider's estimated path asked of the tyres over the run: the accelerations in
-    the driving frame (inverse dynamics of the path, :func:`descent_env.dynamics.path_forces`)
+    the driving frame (inverse dynamics of the path, :func:`descent_env.physics.dynamics.path_forces`)
     and the share of the tyres' grip they used under the road's loads there
     (:meth:`Envelope.grip_usage`: 1 = on the envelope's edge; the power limit left out)."""
 

@@ -10,9 +10,9 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from descent_env.cli.ride import add_ride_arguments, gates, ride_commands
 from descent_env.errors import RoadDataError
-from descent_env.params import PRESETS, preset
-from descent_env.ride_cli import add_ride_arguments, gates, ride_commands
+from descent_env.physics.params import PRESETS, preset
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -43,10 +43,10 @@ def _write_csv(path: Path, rows: list[dict]) -> Path:
 
 
 def _analyse(args: argparse.Namespace) -> int:
-    from descent_env.envelope import Envelope
-    from descent_env.ride import find_runs, map_to_road
-    from descent_env.roads import load_road
-    from descent_env.track import read_ride
+    from descent_env.envelope.query import Envelope
+    from descent_env.rides.runs import find_runs, map_to_road
+    from descent_env.road.bundled import load_road
+    from descent_env.road.track import read_ride
     from ocp.ride_analysis import analyse_run
 
     road = load_road(args.road)

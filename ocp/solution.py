@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from descent_env.dynamics import s_dot
-from descent_env.envelope import Envelope
-from descent_env.loads import Loads
-from descent_env.params import RiderBike
-from descent_env.road import Road
+from descent_env.envelope.query import Envelope
+from descent_env.physics.dynamics import s_dot
+from descent_env.physics.loads import Loads
+from descent_env.physics.params import RiderBike
+from descent_env.road.ribbon import Road
 
 _ARRAYS = ("s_m", "n_m", "chi_rad", "v_mps", "ax_mps2", "ay_mps2", "t_s", "x_m", "y_m", "z_m", "usage")
 ACCEL_THRESHOLD_MPS2 = 0.1  # thesis: braking / accelerating when |a_x| > 0.1 m/s²

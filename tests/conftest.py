@@ -26,7 +26,7 @@ def pytest_configure(config: pytest.Config) -> None:
 @pytest.fixture(scope="session")
 def envelopes():
     """The g-g envelope of the thesis rider for each braking strategy (built once)."""
-    from descent_env.envelope import Envelope
-    from descent_env.params import BRAKING_STRATEGIES, RiderBike
+    from descent_env.envelope.query import Envelope
+    from descent_env.physics.params import BRAKING_STRATEGIES, RiderBike
 
     return {b: Envelope.for_rider(RiderBike(braking=b)) for b in BRAKING_STRATEGIES}

@@ -14,8 +14,8 @@ from baselines.controllers import make_controller, solve_for_env
 from baselines.executor import LocalExecutor
 from baselines.rollout import rollout, summarise
 from baselines.studies import margins_study, robustness_study, rollout_task
+from descent_env.controllers.heuristic import CenterlineController
 from descent_env.env import DescentEnv
-from descent_env.heuristic import CenterlineController
 
 
 def test_compare_rows_against_the_optimum(tmp_path) -> None:

@@ -30,10 +30,9 @@ def test_sb3_vec_env_matches_the_scalar_env_through_a_crash_and_reset() -> None:
                 ended += 1
                 np.testing.assert_allclose(infos[i]["terminal_observation"], o, atol=1e-6)
                 assert infos[i]["episode"]["r"] < 0
-                # the vector env resets at once; the scalar one from its own generator
-                env.reset()
-                assert vec.core._y[i, 2] == env._state[2] and vec.core._s[i] == env._s
-                assert vec.core._mu[i] == env.envelope.rider.mu
+                # the vector env resets at once; the scalar one from its own generator: the
+                # next episode's first observation (its rider's μ among the reach entries)
+                np.testing.assert_allclose(obs[i], env.reset()[0], atol=1e-6)
             else:
                 np.testing.assert_allclose(obs[i], o, atol=1e-6)
     assert ended > 0  # random actions crash: the reset path was exercised

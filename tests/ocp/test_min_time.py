@@ -9,10 +9,10 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from descent_env import dynamics as dyn
-from descent_env.loads import Loads
-from descent_env.params import GRAVITY_MPS2, RiderBike
-from descent_env.road_synthetic import arc, build_road, l218_like, straight
+from descent_env.physics import dynamics as dyn
+from descent_env.physics.loads import Loads
+from descent_env.physics.params import GRAVITY_MPS2, RiderBike
+from descent_env.road.synthetic import arc, build_road, l218_like, straight
 from ocp.min_time import OcpOptions, solve_min_time
 
 
@@ -236,9 +236,9 @@ def test_redebus_optimum_beats_every_recorded_run(envelopes) -> None:
     """Each run's optimum over the 200 m course, entering at the rider's measured speed
     through the start gate: below the run's time, and below the fastest (17.0 s) by a
     plausible margin (the thesis: 7 % below the fastest professional)."""
-    from descent_env.ride import find_runs, gate_speed, map_to_road
-    from descent_env.roads import DATA_DIR, load_road
-    from descent_env.track import read_gpx
+    from descent_env.rides.runs import find_runs, gate_speed, map_to_road
+    from descent_env.road.bundled import DATA_DIR, load_road
+    from descent_env.road.track import read_gpx
 
     road = load_road("redebus")
     mapped = map_to_road(road, read_gpx(DATA_DIR / "redebus_repeated_runs.gpx"))
@@ -300,7 +300,7 @@ def test_windows_report_the_window_that_failed(envelopes) -> None:
 
 
 def test_full_power_holds_the_analytic_terminal_speed(envelopes) -> None:
-    from tests.descent_env.test_qss import terminal_speed
+    from tests.descent_env.planning.test_qss import terminal_speed
 
     rider, grade, length = RiderBike(), 0.03, 300.0
     v_star = terminal_speed(rider, grade)

@@ -8,11 +8,11 @@ import json
 import numpy as np
 import pytest
 
-from descent_env.geodesy import local_to_latlon
-from descent_env.params import RiderBike
-from descent_env.ride import find_runs, map_to_road
-from descent_env.roads import DATA_DIR, load_road
-from descent_env.track import Track
+from descent_env.physics.params import RiderBike
+from descent_env.rides.runs import find_runs, map_to_road
+from descent_env.road.bundled import DATA_DIR, load_road
+from descent_env.road.geodesy import local_to_latlon
+from descent_env.road.track import Track
 from ocp.min_time import OcpOptions, solve_min_time
 from ocp.ride_analysis import ProfileFit, analyse_run, braking, corner_segments
 
@@ -113,7 +113,7 @@ def test_redebus_runs_analysed(tmp_path, capsys: pytest.CaptureFixture[str]) -> 
 
 def test_ride_without_a_run_is_a_clear_error(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
     from descent_env.cli import main
-    from descent_env.track import write_gpx
+    from descent_env.road.track import write_gpx
 
     road = load_road("redebus")
     s = np.linspace(road.length_m - 5, 5, 60)  # only ever climbing

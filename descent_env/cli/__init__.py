@@ -1,0 +1,78 @@
+"""The ``descent`` command line.
+
+Each command family lives in its own module with a ``register(subparsers)`` function,
+declared as an entry point of the group ``descent.commands`` (``pyproject.toml``): this
+module finds them at run time, so the packages above ``descent_env`` (``ocp``,
+``baselines``) plug in without ``descent_env`` naming them. Registering only defines
+arguments; each command imports what it needs (CasADi, torch) when it runs, so
+``descent road ...`` loads neither.
+
+Every command exits 0 on success, 1 when a solver did not converge (the result is not an
+optimum), 2 on bad input (a clear message naming the file, field and value; never a
+traceback), 130 when interrupted.
+
+May import: anything in ``descent_env`` (the command room sits on top).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from importlib.metadata import PackageNotFoundError, entry_points, version
+
+from descent_env.errors import RoadDataError
+
+ENTRY_POINT_GROUP = "descent.commands"
+
+
+class DescentParser(argparse.ArgumentParser):
+    """Every parser of the command line shows its defaults in ``--help``."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
+
+
+def package_version() -> str:
+    try:
+        return version("descent")
+    except PackageNotFoundError:  # a source tree that was never installed
+        return "unknown (not installed)"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = DescentParser(
+        prog="descent",
+        description="Minimum-time cycling descents: roads, g-g envelopes, optimal control, RL benchmark.",
+        epilog="Exit status: 0 done, 1 a solver did not converge, 2 bad input, 130 interrupted.",
+    )
+    parser.add_argument("--version", action="version", version=f"descent {package_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    plugins = sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda ep: ep.name)
+    if not plugins:
+        parser.error("no commands are registered: install the package (pip install -e .)")
+    for ep in plugins:
+        ep.load()(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (RoadDataError, ValueError, FileNotFoundError, IsADirectoryError, NotADirectoryError,
+            PermissionError, RuntimeError) as e:  # fmt: skip
+        print(f"descent: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("descent: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # the reader went away (`descent ... | head`): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,277 @@
+"""The descent as a Gymnasium task, one rider: a thin shell over the array core."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from descent_env.env import episodes
+from descent_env.env.config import OBS_BOUND, EnvConfig, preview_channels, step_cap
+from descent_env.env.core import _extras, _with_base, advance, line_plan, observe
+from descent_env.envelope.query import Envelope
+from descent_env.physics.params import preset
+from descent_env.road.bundled import load_road
+from descent_env.road.ribbon import Road
+from descent_env.road.survey import surveyed_road
+
+
+class DescentEnv(gym.Env):
+    """Descent-v0: ride a 3D road as fast as possible.
+
+    ## Description
+    A rider and bike (point mass with the steady-motion g-g envelope of the thesis) on a
+    ribbon road. The state (n, χ, v: offset, heading against the surface, speed in space)
+    follows the spatial state equations of ``descent_env.dynamics`` (the exact kinematics
+    of a point on the ribbon surface, the same code the OCP uses), integrated with RK4 over
+    a fixed Δs while the action is held. The optimum of the same problem is the OCP's
+    (``ocp.min_time``): a true optimum to measure learned policies against.
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)``: (a_x, a_y) as fractions of ``ax_scale_mps2`` and
+    ``ay_scale_mps2`` (forward and left positive). The request is clipped onto the local
+    envelope (``Envelope.clip``: along the ray to its interior point; feasible requests
+    are kept). NaN actions raise ``ValueError``. With ``residual_line_scale`` = c > 0 the
+    action corrects a planner's (residual RL): the request is the line controller's
+    (:class:`~descent_env.heuristic.LineController`, its plan :func:`line_plan` on the map,
+    tracked by :func:`~descent_env.tracking.tracking_accel`) plus c × the action, in the
+    same units, clipped to ±1 of the scales; a zero action rides as the line controller.
+
+    ## Observation Space
+    ``Box(-10, 10, (8 + C P,), float32)``, P preview points of C channels (5; 6 with
+    ``speed_preview``; 2 more with ``line_preview``):
+    0 lateral position 2n/(w_l + w_r) − (w_l − w_r)/(w_l + w_r) (−1 right edge, +1 left);
+    1 heading error χ/``heading_scale_rad`` (default π/2); 2 speed v/20 m/s; 3-6 the
+    envelope's reach about its interior point in m/s² / g: braking, accelerating, left,
+    right; 7 progress s/L; then at each preview distance d (default 0, 10, ..., 150 m):
+    Ω_z·20 m, pitch·5, bank·5, w_l/5 m, w_r/5 m; with ``speed_preview`` then, at each d,
+    the fastest quasi-steady speed along the map's centerline / 20 m/s
+    (:func:`descent_env.qss.qss_profile`, the configured rider and ``gg_margin_mps2``:
+    where the envelope lets one ride the centerline, braking in time for what lies ahead;
+    held at the finish); with ``line_preview`` then, at each d, the map's minimum-curvature
+    line (:func:`descent_env.line.min_curvature_line`, :data:`LINE_INSET_M` plus
+    ``lateral_margin_m`` inside the edges) as a lateral position scaled like entry 0, and
+    the quasi-steady speed along that line / 20 m/s. Clipped to ±10. Noisy road data: with
+    ``survey_noise_m`` > 0 the preview is read from a GPS survey of the road
+    (:func:`descent_env.road_survey.surveyed_road`, seeded by ``survey_seed``;
+    ``env.map_road``) while the rider rides, and entries 0-7 describe, the true road;
+    ``preview_noise`` adds white noise on the scaled road preview instead.
+
+    ## Rewards
+    −Δt (s) per step, so an episode's return is minus its time. Ending early never pays:
+    a crash or a stall adds −(distance still to go) / ``slow_reference_mps`` (2 m/s, far
+    slower than any finish).
+
+    ``procedural=True`` draws a new random descent (``procedural_road``) every episode from
+    the env's seeded generator (the id ``descent_env/Descent-procedural-v0``);
+    ``procedural_pool=K`` draws among K fixed seeds instead, each road built once per
+    process (building one takes longer than a short episode: this is for training);
+    ``procedural_radius_m``, ``procedural_width_m``, ``procedural_grade``,
+    ``procedural_straight_m`` and ``procedural_angle_deg`` set the ranges of the bends'
+    radii, the widths, the grades, the straights' lengths and the bends' turns.
+    ``road_pool`` adds named roads (bundled or files) to the pool: an episode rides one of
+    them with their share of the pool's length (each procedural road counted at
+    ``procedural_length_m``), else a procedural one.
+
+    ## Starting State
+    s = 0, n = n0, χ = 0, v = v0. With ``random_start``, s is uniform over the first 80 %
+    of the road and v = min(v0, the centerline's quasi-steady speed there, scaled by
+    √(μ/μ_rider) for a randomised μ): a start in a hairpin is slow enough to ride it. With
+    ``mu_range``, ``mass_range_kg``, ``cda_range_m2``, ``power_range_w`` the rider is drawn
+    anew each episode (``info["rider"]``); the envelope's table covers μ 0.2-1.4.
+
+    ## Episode End
+    Terminated: the finish line (s = L), a crash (the rider leaves the road, less the
+    lateral margin, or turns backwards, |χ| ≥ 85°), a stall (v falls below ``stall_mps``
+    within the step: the rider stops there, the state as the step began).
+    Truncated: the step cap only (default 4 × L / Δs).
+
+    ## Arguments
+    ``gym.make("descent_env/Descent-v0", road=..., rider=..., ...)`` with the fields of
+    :class:`EnvConfig` as keyword arguments (``rider`` a ``RiderBike`` or a preset name).
+
+    ## Rendering
+    ``render_mode="rgb_array"``: ``render()`` returns a 640x480 RGB plan view (road edges,
+    the rider and its trail, speed and time); ``"human"`` draws it in a matplotlib window.
+
+    ## Version History
+    v0: first release (centerline kinematics); since 0.2 the exact kinematics of a point on
+    the ribbon surface (docs/PHYSICS.md): off the centerline the loads differ by up to a
+    few tenths of m/s², and each road's optimum is 0.2-0.3 % faster.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"DescentEnv: render_mode {render_mode!r}; choose from {self.metadata['render_modes']}"
+            )
+        self.render_mode = render_mode
+        self._view = None
+        self._trail: list[np.ndarray] = []
+        if isinstance(kwargs.get("rider"), str):
+            kwargs["rider"] = preset(kwargs["rider"])
+        if "preview_m" in kwargs:
+            kwargs["preview_m"] = tuple(float(d) for d in kwargs["preview_m"])
+        self.config = cfg = replace(EnvConfig(), **kwargs)
+        self.road: Road = episodes.procedural(0, cfg, pooled=False) if cfg.procedural else load_road(cfg.road)
+        if cfg.survey_noise_m and cfg.procedural:
+            raise ValueError("DescentEnv: survey_noise_m needs a fixed road, not procedural roads")
+        if cfg.road_pool and not (cfg.procedural and cfg.procedural_pool):
+            raise ValueError(
+                "DescentEnv: road_pool joins a procedural pool (procedural=True, procedural_pool=K)"
+            )
+        self._named_pool = [load_road(name) for name in cfg.road_pool]
+        self.map_road: Road = surveyed_road(self.road, cfg.survey_noise_m, seed=cfg.survey_seed)
+        self.base_envelope = Envelope.for_rider(cfg.rider)
+        self.envelope = self.base_envelope
+        self._check(cfg)
+        self.preview = np.asarray(cfg.preview_m, dtype=float)
+        n_obs = 8 + preview_channels(cfg) * len(self.preview)
+        self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (n_obs,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.max_steps = step_cap(cfg, self.road.length_m)
+        self._state = np.zeros(4)  # n, χ, v, t
+        self._s = 0.0
+        self._steps = 0
+
+    # ------------------------------------------------------------------ the rider's state
+    @property
+    def s_m(self) -> float:
+        """Arc length along the road (m)."""
+        return self._s
+
+    @property
+    def state(self) -> np.ndarray:
+        """The rider's state (n, χ, v, t) in m, rad, m/s, s (a copy)."""
+        return self._state.copy()
+
+    def _check(self, cfg: EnvConfig) -> None:
+        road = self.road
+        if not (cfg.ds_m > 0 and cfg.substeps >= 1):
+            raise ValueError(
+                f"DescentEnv: ds_m must be > 0 and substeps >= 1, got {cfg.ds_m}, {cfg.substeps}"
+            )
+        if max(cfg.preview_m, default=0.0) > road.length_m:
+            raise ValueError(
+                f"DescentEnv: preview {max(cfg.preview_m)} m is longer than the road ({road.length_m:.0f} m)"
+            )
+        if (road.width_m <= 2 * cfg.lateral_margin_m).any():
+            raise ValueError(
+                f"DescentEnv: lateral margins 2 x {cfg.lateral_margin_m} m are wider than the road"
+            )
+        if not cfg.heading_scale_rad > 0:
+            raise ValueError(f"DescentEnv: heading_scale_rad must be > 0, got {cfg.heading_scale_rad}")
+        if not (cfg.v0_mps > cfg.stall_mps):
+            raise ValueError(f"DescentEnv: v0_mps must exceed stall_mps, got {cfg.v0_mps}")
+        if cfg.mu_range is not None and not (0.2 <= min(cfg.mu_range) <= max(cfg.mu_range) <= 1.4):
+            raise ValueError(f"DescentEnv: mu_range {cfg.mu_range} must lie within the table's [0.2, 1.4]")
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        cfg = self.config
+        if cfg.procedural:
+            if cfg.procedural_pool:
+                k = episodes.draw_pool_road(self.np_random, cfg, self._named_pool)
+                named = k >= cfg.procedural_pool
+                pooled = self._named_pool[k - cfg.procedural_pool] if named else None
+                self.road = pooled or episodes.procedural(k, cfg, pooled=True)
+            else:
+                self.road = episodes.procedural(int(self.np_random.integers(2**31)), cfg, pooled=False)
+            self.map_road = self.road  # (no survey noise on procedural roads)
+            self.max_steps = step_cap(cfg, self.road.length_m)
+        s0 = float(self.np_random.uniform(0, 0.8 * self.road.length_m)) if cfg.random_start else 0.0
+        self._s = s0
+        self._steps = 0
+        draws = {
+            field: float(self.np_random.uniform(*rng))
+            for field, rng in (
+                ("mu", cfg.mu_range),
+                ("mass_kg", cfg.mass_range_kg),
+                ("cda_m2", cfg.cda_range_m2),
+                ("max_power_w", cfg.power_range_w),
+            )  # fmt: skip
+            if rng is not None
+        }
+        if draws:
+            self.envelope = self.base_envelope.with_rider(replace(cfg.rider, **draws))
+        v0 = cfg.v0_mps
+        if cfg.random_start:
+            v0 = episodes.safe_start(self.road, self.base_envelope, cfg, s0, self.envelope.rider.mu)
+        self._state = np.array([cfg.n0_m, 0.0, v0, 0.0])
+        self._trail = [self.road.world(s0, cfg.n0_m)[:2]]
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), {"s_m": s0, "t_s": 0.0, "rider": self.envelope.rider.as_dict()}
+
+    def step(self, action):
+        a = np.asarray(action, dtype=float).reshape(1, 2)
+        if not np.isfinite(a).all():
+            raise ValueError(f"DescentEnv.step: action must be finite, got {a.ravel().tolist()}")
+        if self.config.residual_line_scale > 0:
+            profile, plan = line_plan(self.map_road, self.base_envelope, self.config)
+            a = _with_base(a, profile.s_m, plan, np.array([self._s]), self._state[None, :], self.config)
+        out = advance(
+            self.road, self.envelope, self.config, np.array([self._s]), self._state[None, :], a, None
+        )
+        self._state, self._s = out["y"][0], float(out["s"][0])
+        self._steps += 1
+        terminated = bool(out["crashed"][0] or out["stalled"][0] or out["finished"][0])
+        truncated = bool(not terminated and self._steps >= self.max_steps)
+        info = {
+            k: (v[0].item() if v.ndim == 1 else tuple(v[0].tolist()))
+            for k, v in out.items()
+            if k not in ("y", "s")
+        }
+        info.update(
+            t_s=float(self._state[3]), s_m=self._s, n_m=float(self._state[0]), v_mps=float(self._state[2])
+        )
+        if self.render_mode is not None:
+            self._trail.append(self.road.world(self._s, self._state[0])[:2])
+            if self.render_mode == "human":
+                self.render()
+        return self._observation(), float(out["reward"][0]), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """``rgb_array``: an (H, W, 3) uint8 plan view; ``human``: draws it in a window."""
+        if self.render_mode is None:
+            return None
+        if self._view is None or self._view.road is not self.road:  # (a new procedural road)
+            from descent_env.env.render import EnvView
+
+            self.close()
+            self._view = EnvView(self.road, human=self.render_mode == "human")
+        trail = np.array(self._trail) if self._trail else self.road.world(self._s, self._state[0])[None, :2]
+        return self._view.draw(trail, float(self._state[2]), float(self._state[3]))
+
+    def close(self) -> None:
+        if self._view is not None:
+            self._view.close()
+            self._view = None
+
+    def __getstate__(self) -> dict:
+        """Pickled and deep-copied without the figure (rebuilt at the next render)."""
+        return {**self.__dict__, "_view": None}
+
+    # ------------------------------------------------------------------ helpers
+    def _observation(self) -> np.ndarray:
+        return observe(self.road, self.envelope, self.config, self.preview, np.array([self._s]),
+                       self._state[None, :], None, [self.np_random], map_road=self.map_road,
+                       extra=self._extra_table())[0]  # fmt: skip
+
+    def _extra_table(self) -> np.ndarray | None:
+        """The table of the current map's speed and line channels (None without them)."""
+        cfg = self.config
+        if preview_channels(cfg) == 5:
+            return None
+        return _extras(self.map_road, self.base_envelope, cfg)[1]
+
+    def _plan_table(self) -> np.ndarray | None:
+        """The line controller's plan on the current map (None without the residual)."""
+        if not self.config.residual_line_scale > 0:
+            return None
+        return line_plan(self.map_road, self.base_envelope, self.config)[1]

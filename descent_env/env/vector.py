@@ -1,0 +1,164 @@
+"""N riders of the descent stepped together: the Gymnasium vector env."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from descent_env.env import episodes
+from descent_env.env.config import preview_channels, step_cap
+from descent_env.env.core import _per_cell, _with_base, advance, extra_channels, line_plan, observe
+from descent_env.env.scalar import DescentEnv
+from descent_env.road.ribbon import Road
+
+
+class DescentVectorEnv(gym.vector.VectorEnv):
+    """N riders stepped together: the same array core as :class:`DescentEnv` (``advance``,
+    ``observe``), so each sub-env equals a DescentEnv seeded with ``seed + i``. All ride
+    one road, or with ``procedural=True, procedural_pool=K`` each its own road of the pool
+    (drawn at each reset as DescentEnv draws it): the K roads joined end to end into one
+    ribbon (:func:`descent_env.road.concatenate`), every rider with its own start and finish
+    line, so one road lookup serves all. Autoreset mode NEXT_STEP (Gymnasium's default): the
+    step after an episode ends resets that rider, returns its first observation with reward
+    0, and ignores its action; SAME_STEP (``autoreset_mode="SameStep"``): the step that ends
+    an episode resets the rider at once, returns the next episode's first observation, and
+    puts the last one in ``info["final_obs"]`` and its info in ``info["final_info"]`` (as
+    gymnasium's sync vector env does). Randomised μ is per rider; mass, C_dA and power ranges are
+    not supported here yet. ``info["s_m"]`` is along the joined road for a pool."""
+
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 8, autoreset_mode: gym.vector.AutoresetMode | str = "NextStep",
+                 **kwargs: Any) -> None:  # fmt: skip
+        self.autoreset_mode = gym.vector.AutoresetMode(autoreset_mode)
+        if self.autoreset_mode == gym.vector.AutoresetMode.DISABLED:
+            raise ValueError("DescentVectorEnv: autoreset_mode must be NextStep or SameStep")
+        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
+        self.single = DescentEnv(**kwargs)
+        cfg = self.single.config
+        if cfg.procedural and not cfg.procedural_pool:
+            raise ValueError(
+                "DescentVectorEnv: fresh procedural roads every episode need DescentEnv; "
+                "batch a pool of them with procedural_pool=K"
+            )
+        if any(r is not None for r in (cfg.mass_range_kg, cfg.cda_range_m2, cfg.power_range_w)):
+            raise ValueError(
+                "DescentVectorEnv: only mu_range is randomised per rider; use DescentEnv for the others"
+            )
+        self.num_envs = n = int(num_envs)
+        self.config, self.envelope = cfg, self.single.envelope
+        if cfg.procedural:
+            from descent_env.road.ribbon import concatenate
+
+            roads = [episodes.procedural(k, cfg, pooled=True) for k in range(cfg.procedural_pool)]
+            self._pool_roads = roads = roads + self.single._named_pool
+            self.road, self._starts, self._ends = concatenate(roads, f"{len(roads)} pooled roads")
+            self.map_road = self.road
+            base = self.single.base_envelope
+            self._extra = (  # each road's own channels and plan, on its stretch of the joined grid
+                _per_cell(self._joined(roads, lambda r: extra_channels(r, base, cfg)))
+                if preview_channels(cfg) > 5 else None
+            )  # fmt: skip
+            plan = (lambda r: line_plan(r, base, cfg)[1]) if cfg.residual_line_scale > 0 else None
+            self._plan = self._joined(roads, plan) if plan else None
+        else:
+            self.road, self.map_road = self.single.road, self.single.map_road
+            self._starts, self._ends = np.zeros(1), np.array([self.road.length_m])
+            self._extra, self._plan = self.single._extra_table(), self.single._plan_table()
+        self.single_observation_space = self.single.observation_space
+        self.single_action_space = self.single.action_space
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
+        self._rngs = [np.random.default_rng() for _ in range(n)]
+        self._s = np.zeros(n)
+        self._y = np.zeros((n, 4))
+        self._mu = np.full(n, cfg.rider.mu)
+        self._start, self._end = np.zeros(n), np.full(n, self._ends[0])  # each rider's own road
+        self._max_steps = np.full(n, self.single.max_steps)
+        self._steps = np.zeros(n, dtype=int)
+        self._done = np.zeros(n, dtype=bool)
+
+    def _joined(self, roads: list[Road], values) -> np.ndarray:
+        """``values(road)`` (nodes, C) of each pool road, on its stretch of the joined grid."""
+        joined, parts = self.road.s_m, []
+        for r, a, b in zip(roads, self._starts, self._ends, strict=True):
+            local = joined[np.searchsorted(joined, a - 1e-9) : np.searchsorted(joined, b + 1e-9)] - a
+            parts.append(np.column_stack([np.interp(r.s_m[0] + local, r.s_m, c) for c in values(r).T]))
+        return np.concatenate(parts)
+
+    def _reset_one(self, i: int) -> None:
+        cfg, rng = self.config, self._rngs[i]
+        if cfg.procedural:  # the pool's road this rider draws, as DescentEnv.reset draws it
+            k = episodes.draw_pool_road(rng, cfg, self.single._named_pool)
+            self._start[i], self._end[i] = self._starts[k], self._ends[k]
+            self._max_steps[i] = step_cap(cfg, self._end[i] - self._start[i])
+        length = self._end[i] - self._start[i]
+        self._s[i] = self._start[i] + (float(rng.uniform(0, 0.8 * length)) if cfg.random_start else 0.0)
+        self._steps[i] = 0
+        if cfg.mu_range is not None:
+            self._mu[i] = float(rng.uniform(*cfg.mu_range))
+        v0 = cfg.v0_mps
+        if cfg.random_start:
+            road = self._pool_roads[k] if cfg.procedural else self.road
+            v0 = episodes.safe_start(road, self.envelope, cfg, self._s[i] - self._start[i], self._mu[i])
+        self._y[i] = (cfg.n0_m, 0.0, v0, 0.0)
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        if seed is not None:
+            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
+            self._rngs = [gym.utils.seeding.np_random(sd)[0] for sd in seeds]
+        for i in range(self.num_envs):
+            self._reset_one(i)
+        self._done[:] = False
+        return self._obs(), {"s_m": self._s.copy(), "mu": self._mu.copy()}
+
+    def step(self, actions):
+        a = np.asarray(actions, dtype=float).reshape(self.num_envs, 2)
+        if not np.isfinite(a[~self._done]).all():
+            raise ValueError("DescentVectorEnv.step: actions must be finite")
+        a = np.where(self._done[:, None], 0.0, a)
+        live = ~self._done
+        for i in np.flatnonzero(self._done):  # NEXT_STEP autoreset: these only reset now
+            self._reset_one(i)
+        out = self._advance(a)
+        self._y = np.where(live[:, None], out["y"], self._y)
+        self._s = np.where(live, out["s"], self._s)
+        self._steps += live
+        terminated = live & (out["crashed"] | out["stalled"] | out["finished"])
+        truncated = live & ~terminated & (self._steps >= self._max_steps)
+        reward = np.where(live, out["reward"], 0.0)
+        done = terminated | truncated
+        info = {k: out[k] for k in ("finished", "crashed", "stalled", "clipped", "usage")}
+        info.update(t_s=self._y[:, 3].copy(), s_m=self._s.copy(), v_mps=self._y[:, 2].copy())
+        obs = self._obs()
+        if self.autoreset_mode == gym.vector.AutoresetMode.SAME_STEP and done.any():
+            # the episode's last observation and info under "final_obs" / "final_info" (with
+            # their "_" masks, as gymnasium's sync vector env), the next episode's first in obs
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(done):
+                final_obs[i] = obs[i].copy()
+            info["final_obs"] = final_obs
+            info["_final_obs"] = done.copy()
+            last = {k: v.copy() for k, v in info.items() if not k.startswith(("final", "_final"))}
+            info["final_info"] = {**last, **{f"_{k}": done.copy() for k in last}}
+            for i in np.flatnonzero(done):
+                self._reset_one(i)
+            obs = self._obs()
+            done[:] = False
+        self._done = done
+        return obs, reward, terminated, truncated, info
+
+    def _advance(self, actions: np.ndarray) -> dict[str, np.ndarray]:
+        """One step of every rider (the core's ``advance``), each to its own finish line; the
+        residual env's actions on top of the line controller's."""
+        if self._plan is not None:
+            actions = _with_base(actions, self.road.s_m, self._plan, self._s, self._y, self.config)
+        return advance(self.road, self.envelope, self.config, self._s, self._y, actions, self._mu, self._end)
+
+    def _obs(self) -> np.ndarray:
+        mu = self._mu if self.config.mu_range is not None else None
+        pool = (self._start, self._end) if self.config.procedural else (None, None)
+        return observe(self.road, self.envelope, self.config, self.single.preview, self._s, self._y, mu,
+                       self._rngs, *pool, map_road=self.map_road, extra=self._extra)  # fmt: skip

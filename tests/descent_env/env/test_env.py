@@ -1,0 +1,442 @@
+"""The Gymnasium env: API checks, determinism, the shared physics, no exploit in ending early."""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import descent_env  # noqa: F401  (registers the ids)
+from descent_env.controllers.heuristic import CenterlineController, run_episode
+from descent_env.physics import dynamics as dyn
+
+
+def make(**kwargs):
+    return gym.make("descent_env/Descent-v0", **kwargs)
+
+
+def test_gymnasium_and_sb3_checkers_pass_without_warnings(envelopes) -> None:
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(make().unwrapped)
+        sb3_check_env(make().unwrapped, warn=True)
+
+
+def test_seeded_determinism_and_pickling(envelopes) -> None:
+    def rollout(seed: int) -> list[float]:
+        env = make(random_start=True)
+        env.reset(seed=seed)
+        env.action_space.seed(seed)
+        out = []
+        for _ in range(50):
+            obs, r, term, trunc, _ = env.step(env.action_space.sample())
+            out.append(r)
+            if term or trunc:
+                break
+        return out
+
+    assert rollout(3) == rollout(3)
+    assert rollout(3) != rollout(4)
+    env = make().unwrapped
+    env.reset(seed=0)
+    env.step(np.array([0.2, 0.0], dtype=np.float32))
+    clone = pickle.loads(pickle.dumps(env))
+    a = np.array([0.1, 0.05], dtype=np.float32)
+    np.testing.assert_array_equal(clone.step(a)[0], env.step(a)[0])
+
+
+def test_full_power_holds_the_analytic_terminal_speed(envelopes, tmp_path) -> None:
+    # a straight 3 % ramp: at full throttle the envelope's power limit and drag alone set
+    # the speed, P/(m v) + g sin ϑ = k v² (friction is far from binding)
+    from descent_env.physics.params import RiderBike
+    from descent_env.road.files import write_tum_ribbon
+    from descent_env.road.synthetic import build_road, straight
+    from tests.descent_env.planning.test_qss import terminal_speed
+
+    rider, grade = RiderBike(), 0.03
+    v_star = terminal_speed(rider, grade)
+    road = build_road([straight(400.0)], name="ramp", grade_profile=[(0, grade)], spacing_m=1.0)
+    write_tum_ribbon(road, tmp_path / "ramp.csv")
+    for v0 in (v_star, v_star - 4.0):
+        env = make(road=str(tmp_path / "ramp.csv"), v0_mps=v0, preview_m=(0.0, 50.0)).unwrapped
+        env.reset(seed=0)
+        speeds = [env.step(np.array([1.0, 0.0], dtype=np.float32))[4]["v_mps"] for _ in range(150)]
+        if v0 == v_star:
+            np.testing.assert_allclose(speeds, v_star, rtol=1e-9)
+        else:
+            assert np.all(np.diff(speeds) > 0) and v_star - 1.0 < speeds[-1] < v_star
+
+
+def test_rk4_steps_equal_an_adaptive_integration_of_the_same_equations(envelopes) -> None:
+    """Plumbing of the integrator: the env's RK4 over Δs against scipy's adaptive solver of
+    the same state equations (their physics is held to world coordinates in test_dynamics)."""
+    env = make().unwrapped
+    env.reset(seed=0)
+    road = env.road
+    y = np.array([0.0, 0.0, 10.0, 0.0])
+    s = 0.0
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        action = rng.uniform([-0.3, -0.02], [0.3, 0.02]).astype(np.float32)  # stays on the road
+        _, _, term, _, info = env.step(action)
+        ax, ay = info["applied_mps2"]
+
+        def rhs(si, yi, ax=ax, ay=ay):
+            return dyn.state_derivatives(yi[0], yi[1], yi[2], ax, ay, road.interp(si, "omega_x"),
+                                         road.interp(si, "omega_z"))  # fmt: skip
+
+        sol = solve_ivp(rhs, (s, info["s_m"]), y, rtol=1e-11, atol=1e-11)
+        y, s = sol.y[:, -1], info["s_m"]
+        np.testing.assert_allclose(env._state, y, rtol=1e-6, atol=1e-6)  # RK4 over 2 m vs adaptive
+        assert not term
+
+
+def test_ending_early_never_pays(envelopes) -> None:
+    from descent_env.physics.params import RiderBike
+    from ocp.min_time import OcpOptions, solve_min_time
+
+    optimum = solve_min_time(
+        make().unwrapped.road, RiderBike(), OcpOptions(nodes=600), envelope=envelopes["optimal"]
+    )
+    rng = np.random.default_rng(0)
+    for trial in range(30):
+        env = make()
+        env.reset(seed=trial)
+        total, steps = 0.0, 0
+        steer = rng.choice([-1.0, 1.0])
+        while True:  # random, then adversarial: full throttle and a hard swerve at a random moment
+            a = rng.uniform(-1, 1, 2) if steps < rng.integers(1, 400) else np.array([1.0, steer])
+            _, r, term, trunc, info = env.step(a.astype(np.float32))
+            total += r
+            steps += 1
+            if term or trunc:
+                break
+        assert info["crashed"] or info["stalled"] or info["finished"]
+        assert total < -optimum.time_s + 1e-6
+
+
+def test_braking_to_a_standstill_inside_a_step_is_a_stall(envelopes) -> None:
+    """At 2 m/s full braking stops the rider within a 2 m step: no crash, no nonsense state."""
+    env = make(road="redebus", v0_mps=2.0).unwrapped
+    env.reset(seed=0)
+    _, reward, terminated, _, info = env.step(np.array([-1.0, 0.0], dtype=np.float32))
+    assert terminated and info["stalled"] and not info["crashed"]
+    assert info["s_m"] == 0.0 and info["t_s"] == 0.0 and info["v_mps"] == 2.0
+    assert reward == pytest.approx(-env.road.length_m / 2.0)  # the whole road still to go at 2 m/s
+
+
+def test_nan_action_raises(envelopes) -> None:
+    env = make()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be finite"):
+        env.step(np.array([np.nan, 0.0], dtype=np.float32))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"preview_m": (0.0, 5000.0)}, "preview"),
+        ({"lateral_margin_m": 3.5}, "wider than the road"),
+        ({"ds_m": 0.0}, "ds_m"),
+    ],
+)
+def test_bad_configuration(envelopes, kwargs, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        make(**kwargs)
+    with pytest.raises(gym.error.Error):
+        gym.make("descent_env/Descent-nowhere-v0")
+
+
+@pytest.mark.parametrize("road", ["l218-like", "redebus", "sa-calobra", "arcalis"])
+def test_heuristic_finishes(envelopes, road: str) -> None:
+    env = gym.make(f"descent_env/Descent-{road}-v0").unwrapped
+    result = run_episode(env, CenterlineController(env), seed=0)
+    assert result["finished"] and not result["crashed"]
+    assert result["return"] == pytest.approx(-result["time_s"])
+
+
+def test_replaying_the_optimum_finishes_within_one_percent(envelopes) -> None:
+    """The bare optimum rides exactly on the road's edge and the envelope's edge, so any
+    feedback correction leaves the road; the optimum planned with small margins
+    (0.2 m, 0.2 m/s², 0.2 % slower) leaves the feedback room and is replayed."""
+    from descent_env.controllers.replay import ReplayController
+    from descent_env.physics.params import RiderBike
+    from ocp.min_time import OcpOptions, solve_min_time
+
+    env = make().unwrapped
+    env_opt = envelopes["optimal"]
+    bare = solve_min_time(env.road, RiderBike(), OcpOptions(nodes=1000), envelope=env_opt)
+    planned = solve_min_time(
+        env.road,
+        RiderBike(),
+        OcpOptions(nodes=1000, lateral_margin_m=0.2, gg_margin_mps2=0.2),
+        envelope=env_opt,
+    )
+    result = run_episode(env, ReplayController(env, planned, inset_m=0.0), seed=0)
+    assert result["finished"] and not result["crashed"]
+    assert result["time_s"] == pytest.approx(bare.time_s, rel=0.01)
+    assert result["time_s"] == pytest.approx(planned.time_s, rel=2e-3)
+    # the optimum is a true bound: no replay beats it by more than the integration error
+    assert result["time_s"] > bare.time_s * (1 - 1e-3)
+
+
+def test_domain_randomisation_and_preview_noise(envelopes) -> None:
+    env = make(mu_range=(0.5, 0.9), mass_range_kg=(60.0, 90.0), preview_noise=0.05)
+    riders = [env.reset(seed=k)[1]["rider"] for k in range(5)]
+    mus = [r["mu"] for r in riders]
+    assert len(set(mus)) == 5 and all(0.5 <= m <= 0.9 for m in mus)
+    assert env.reset(seed=2)[1]["rider"] == riders[2]  # seeded
+    # lower grip, smaller envelope: the same hard lateral request is clipped harder
+    low = make(mu_range=(0.5, 0.5))
+    high = make(mu_range=(0.9, 0.9))
+    for e in (low, high):
+        e.reset(seed=0)
+    a = np.array([0.0, 1.0], dtype=np.float32)
+    assert low.step(a)[4]["applied_mps2"][1] < high.step(a)[4]["applied_mps2"][1]
+    with pytest.raises(ValueError, match="mu_range"):
+        make(mu_range=(0.1, 0.9))
+
+
+def test_speed_preview_is_the_maps_centerline_qss_profile(envelopes) -> None:
+    from descent_env.planning.qss import qss_profile
+
+    preview = (0.0, 10.0, 40.0, 150.0)
+    for kwargs in ({"road": "redebus"}, {"road": "l218-like", "survey_noise_m": 2.0}):
+        env = make(speed_preview=True, preview_m=preview, random_start=True, **kwargs).unwrapped
+        obs, info = env.reset(seed=4)
+        assert obs.shape == (8 + 6 * len(preview),)
+        assert np.array_equal(obs[: 8 + 5 * len(preview)], make(preview_m=preview, random_start=True,
+                                                                **kwargs).reset(seed=4)[0])  # fmt: skip
+        # read from the map (the survey where there is one), at the rider's configured envelope
+        profile = qss_profile(env.map_road, env.envelope)
+        at = np.minimum(info["s_m"] + np.array(preview), env.road.length_m)
+        expected = np.interp(at, profile.s_m, profile.v_mps) / 20
+        np.testing.assert_allclose(obs[-len(preview) :], expected, atol=1e-5)
+    # redebus's hairpin (radius ~11 m from s ≈ 40 m): the speed ahead drops below the lateral
+    # limit on the hairpin, sqrt(μ g r) at most (the envelope's lateral reach is below μ g)
+    env = make(road="redebus", speed_preview=True, preview_m=(50.0,)).unwrapped
+    v50 = env.reset(seed=0)[0][-1] * 20
+    r50 = 1 / abs(env.road.interp(50.0, "omega_z"))
+    v_friction = np.sqrt(env.envelope.rider.mu * 9.81 * r50)
+    assert 0.6 * v_friction < v50 <= v_friction
+
+
+def test_heading_scale_only_rescales_the_heading_entry(envelopes) -> None:
+    default, fine = make().unwrapped, make(heading_scale_rad=0.1).unwrapped
+    a = np.array([0.0, 0.5], dtype=np.float32)  # steer left: a heading error builds up
+    for env in (default, fine):
+        env.reset(seed=0)
+        for _ in range(5):
+            obs = env.step(a)[0]
+        chi = env._state[1]
+    assert chi > 0.01
+    o_default, o_fine = default._observation(), fine._observation()
+    assert o_default[1] == pytest.approx(chi / (np.pi / 2), rel=1e-6)
+    assert o_fine[1] == pytest.approx(chi / 0.1, rel=1e-6)
+    assert np.array_equal(np.delete(o_default, 1), np.delete(o_fine, 1)) and np.array_equal(obs, o_fine)
+    with pytest.raises(ValueError, match="heading_scale_rad"):
+        make(heading_scale_rad=0.0)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.3])
+def test_native_vector_env_equals_sync_vector_env(envelopes, noise) -> None:
+    kwargs = {"random_start": True, "mu_range": (0.6, 0.9), "preview_noise": noise}
+    sync = gym.make_vec("descent_env/Descent-v0", num_envs=4, vectorization_mode="sync", **kwargs)
+    native = gym.make_vec(
+        "descent_env/Descent-v0", num_envs=4, vectorization_mode="vector_entry_point", **kwargs
+    )
+    o1, _ = sync.reset(seed=5)
+    o2, _ = native.reset(seed=5)
+    np.testing.assert_allclose(o1, o2, rtol=1e-6, atol=1e-6)
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(120):
+        a = rng.uniform(-1, 1, (4, 2)).astype(np.float32)  # wild: episodes end and autoreset
+        r1 = sync.step(a)
+        r2 = native.step(a)
+        np.testing.assert_allclose(r1[0], r2[0], rtol=1e-6, atol=1e-5)
+        np.testing.assert_allclose(r1[1], r2[1], rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(r1[2], r2[2])
+        np.testing.assert_array_equal(r1[3], r2[3])
+        ends += int(r1[2].sum() + r1[3].sum())
+    assert ends >= 4  # the autoreset path was exercised
+
+
+def test_rgb_array_render(envelopes) -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    env = make(render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    assert first.shape == (480, 640, 3) and first.dtype == np.uint8
+    for _ in range(30):
+        env.step(np.array([0.3, 0.0], dtype=np.float32))
+    later = env.render()
+    assert (later != first).any()  # the rider moved, the gauge changed
+    env.close()
+    check_env(make(render_mode="rgb_array").unwrapped)
+
+
+def test_procedural_roads_are_seeded_and_plausible(envelopes) -> None:
+    from descent_env.road.synthetic import procedural_road
+
+    env = gym.make("descent_env/Descent-procedural-v0").unwrapped
+    env.reset(seed=1)
+    a = env.road
+    env.reset(seed=2)
+    b = env.road
+    env.reset(seed=1)
+    assert env.road.name == a.name != b.name
+    np.testing.assert_array_equal(env.road.omega_z, a.omega_z)
+    for seed in range(5):
+        road = procedural_road(seed)
+        assert 1500 <= road.length_m < 2100
+        assert 0.02 <= road.mean_grade <= 0.12
+        assert road.min_radius_m >= 8.0 * 0.99
+        assert 4.0 <= road.width_m.min() <= road.width_m.max() <= 7.0
+    # the wider distribution (the real roads' tightest hairpins, one-lane roads)
+    env = gym.make("descent_env/Descent-procedural-v0", procedural_radius_m=(4.0, 150.0),
+                   procedural_width_m=(3.0, 7.0), procedural_grade=(-0.07, 0.14)).unwrapped  # fmt: skip
+    radii, widths, grades = [], [], []
+    for seed in range(12):
+        env.reset(seed=seed)
+        radii.append(env.road.min_radius_m)
+        widths.append(env.road.width_m.min())
+        grades.extend(np.tan(env.road.pitch_rad[[0, -1]]))
+        assert radii[-1] >= max(4.0, 0.7 * widths[-1]) * 0.99 and 3.0 <= widths[-1] <= 7.0
+    assert min(radii) < 8.0 and min(widths) < 4.0 and min(grades) < 0 < max(grades) <= 0.14
+    # kinks: 3 m straights between 20 m bends of exactly 10° each
+    kinked = procedural_road(3, 600.0, radius_m=(20.0, 20.0), straight_m=(3.0, 3.0), angle_deg=(10.0, 10.0))
+    turns = np.trapezoid(np.abs(kinked.dheading_radpm), kinked.s_m) / np.deg2rad(10.0)
+    assert kinked.min_radius_m == pytest.approx(20.0, rel=0.01) and turns > 30
+    assert turns == pytest.approx(round(turns), abs=0.05)
+    with pytest.raises(ValueError, match="straight_m"):
+        procedural_road(0, straight_m=(5.0, 1.0))
+    from descent_env.env import DescentEnv, DescentVectorEnv
+
+    with pytest.raises(ValueError, match="procedural_pool"):
+        DescentVectorEnv(num_envs=2, procedural=True)
+    # a pool batches: each rider on the road of the pool a scalar env seeded alike draws
+    pool = {"procedural_pool": 4, "procedural_length_m": 500.0}
+    vec = gym.make_vec(
+        "descent_env/Descent-procedural-v0", 3, vectorization_mode="vector_entry_point", **pool
+    )
+    vec = vec.unwrapped
+    vec.reset(seed=5)
+    for i in range(3):
+        single = DescentEnv(procedural=True, **pool)
+        single.reset(seed=5 + i)
+        assert vec._end[i] - vec._start[i] == pytest.approx(single.road.length_m, abs=1.0)
+
+
+def test_random_starts_are_slow_enough_for_the_bend_they_start_in() -> None:
+    from descent_env.env import DescentEnv, DescentVectorEnv, qss_speed
+
+    kw = {"procedural": True, "procedural_pool": 8, "procedural_radius_m": (4.0, 20.0), "random_start": True}
+    env = DescentEnv(**kw)
+    vec = DescentVectorEnv(16, mu_range=(0.5, 0.75), **kw)
+    vec.reset(seed=0)
+    slowed = 0
+    for k in range(16):
+        _, info = env.reset(seed=k)
+        v_qss = float(np.interp(info["s_m"], env.road.s_m, qss_speed(env.road, env.envelope)))
+        v0 = env._state[2]
+        assert v0 == pytest.approx(min(10.0, v_qss), rel=1e-12)
+        slowed += v0 < 10.0
+        # the vector env's riders alike, a lower μ slower by √(μ / μ_rider)
+        road, s = (
+            vec._pool_roads[int(np.flatnonzero(vec._starts == vec._start[k])[0])],
+            vec._s[k] - vec._start[k],
+        )
+        v_qss = float(np.interp(s, road.s_m, qss_speed(road, vec.envelope)))
+        assert vec._y[k, 2] == pytest.approx(
+            min(10.0, v_qss * np.sqrt(vec._mu[k] / vec.envelope.rider.mu)), rel=1e-12
+        )
+    assert slowed > 0  # tight bends: some starts are slowed
+
+
+def test_named_roads_join_the_pool_with_their_share_of_its_length() -> None:
+    from descent_env.env import DescentEnv, DescentVectorEnv
+
+    kw = {"procedural": True, "procedural_pool": 4, "procedural_length_m": 500.0, "road_pool": ("redebus",)}
+    env = DescentEnv(**kw)
+    draws = [(env.reset(seed=k), env.road.name)[1] for k in range(2000)]
+    length = env._named_pool[0].length_m  # redebus: 220 m
+    share = length / (length + 4 * 500.0)
+    assert draws.count("redebus") / 2000 == pytest.approx(share, abs=3 * np.sqrt(share * (1 - share) / 2000))
+    # the vector env's riders draw alike: a rider on redebus rides redebus's length
+    vec = DescentVectorEnv(24, **kw)
+    vec.reset(seed=0)
+    for i in range(24):
+        env.reset(seed=i)
+        assert vec._end[i] - vec._start[i] == pytest.approx(env.road.length_m, abs=1.0)
+    with pytest.raises(ValueError, match="road_pool"):
+        DescentEnv(road_pool=("redebus",))
+
+
+def test_a_procedural_pool_reuses_its_seeded_roads() -> None:
+    from descent_env.env import DescentEnv
+
+    env = DescentEnv(procedural=True, procedural_pool=3)
+    lengths = set()
+    for k in range(12):
+        env.reset(seed=k)
+        lengths.add(round(env.road.length_m, 6))
+    assert 1 < len(lengths) <= 3  # draws among the pool's three roads
+
+
+def test_line_preview_is_the_maps_minimum_curvature_line_and_its_speed(envelopes) -> None:
+    from descent_env.planning.line import min_curvature_line
+    from descent_env.planning.qss import qss_profile
+
+    preview = (0.0, 10.0, 40.0, 150.0)
+    p = len(preview)
+    both = {"line_preview": True, "speed_preview": True, "preview_m": preview, "random_start": True}
+    tasks = ({"road": "redebus", "lateral_margin_m": 0.3}, {"road": "l218-like", "survey_noise_m": 2.0})
+    for kwargs in tasks:
+        env = make(**both, **kwargs).unwrapped
+        obs, info = env.reset(seed=4)
+        assert obs.shape == (8 + 8 * p,)
+        speed_only = make(speed_preview=True, preview_m=preview, random_start=True, **kwargs).reset(seed=4)[0]
+        assert np.array_equal(obs[: 8 + 6 * p], speed_only)
+        # the map's line, 0.5 m plus the lateral margin inside its edges, and the speed on it
+        road = env.map_road
+        n = min_curvature_line(road, 0.5 + env.config.lateral_margin_m)
+        at = np.minimum(info["s_m"] + np.array(preview), env.road.length_m)
+        wl, wr = road.interp(at, "width_left_m"), road.interp(at, "width_right_m")
+        position = (2 * np.interp(at, road.s_m, n) - (wl - wr)) / (wl + wr)
+        np.testing.assert_allclose(obs[8 + 6 * p : 8 + 7 * p], position, atol=1e-5)
+        assert np.abs(position).max() <= 1 - 2 * (0.5 + env.config.lateral_margin_m) / (wl + wr).max() + 1e-6
+        v = qss_profile(road, env.envelope, n_m=n).v_mps
+        np.testing.assert_allclose(obs[8 + 7 * p :], np.interp(at, road.s_m, v) / 20, atol=1e-5)
+    # riding the line is faster than riding the centerline: on redebus's hairpin (50 m on)
+    env = make(road="redebus", line_preview=True, speed_preview=True, preview_m=(50.0,)).unwrapped
+    centre_v, _, line_v = env.reset(seed=0)[0][-3:] * np.array([20.0, 1.0, 20.0])
+    assert line_v > centre_v
+
+
+def test_the_residual_env_adds_the_agents_correction_to_the_line_controller(envelopes) -> None:
+    from descent_env.controllers.heuristic import LineController
+
+    for road in ("redebus", "l218-like"):
+        plain, residual = make(road=road).unwrapped, make(road=road, residual_line_scale=0.25).unwrapped
+        line = LineController(plain)
+        expected = run_episode(plain, line, seed=0)
+        # a zero correction rides as the line controller does, step for step (to its float32)
+        got = run_episode(residual, lambda obs: np.zeros(2, dtype=np.float32), seed=0)
+        assert got == pytest.approx(expected, rel=1e-7)
+        assert expected["finished"]
+    residual.reset(seed=0)
+    plain.reset(seed=0)
+    a = np.array([0.4, -0.2], dtype=np.float32)
+    base = line(None)
+    info = residual.step(a)[4]
+    scales = np.array([residual.config.ax_scale_mps2, residual.config.ay_scale_mps2])
+    np.testing.assert_allclose(info["requested_mps2"], (base + 0.25 * a) * scales, rtol=1e-6)

@@ -1,0 +1,130 @@
+"""Rides on roads: runs found and timed at the gates, on real and synthetic rides."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from descent_env.errors import RoadDataError
+from descent_env.rides.runs import find_runs, map_to_road
+from descent_env.road.bundled import DATA_DIR, load_road
+from descent_env.road.geodesy import local_to_latlon
+from descent_env.road.synthetic import l218_like
+from descent_env.road.track import Track, read_gpx
+
+
+def test_redebus_repeated_runs() -> None:
+    road = load_road("redebus")
+    runs = find_runs(map_to_road(road, read_gpx(DATA_DIR / "redebus_repeated_runs.gpx")), 10.0, 210.0)
+    assert len(runs) == 11  # the rider's 11 downhill passes (SOURCES.md)
+    times = np.array([r.time_s for r in runs])
+    assert (times > 16.5).all() and (times < 19.5).all()
+    assert all(b.t_start_s > a.t_end_s for a, b in zip(runs, runs[1:], strict=False))
+
+
+def test_sa_calobra_out_of_order_ride_is_one_descent() -> None:
+    road = load_road("sa-calobra")
+    ride = read_gpx(DATA_DIR / "sa_calobra_ride.gpx")  # out of time order in the file
+    runs = find_runs(map_to_road(road, ride), 10.0, road.length_m - 10.0)
+    assert len(runs) == 1
+    assert runs[0].time_s == pytest.approx(961, abs=15)  # ~16 min
+
+
+def test_synthetic_ride_is_timed_back_within_the_sampling_error() -> None:
+    road = load_road("redebus")
+    rng = np.random.default_rng(4)
+    # down at 11 m/s, back up at 3 m/s, twice; 1 Hz fixes with 2 m GPS noise
+    down = np.arange(0.0, road.length_m, 11.0)
+    up = np.arange(road.length_m, 0.0, -3.0)
+    s = np.concatenate([down, up, down, up])
+    t = np.arange(len(s), dtype=float)
+    xy = road.world(s)[:, :2] + rng.normal(0, 2.0, (len(s), 2))
+    lat, lon = local_to_latlon(xy[:, 0], xy[:, 1], *road.origin_deg)
+    ride = Track("synthetic", lat, lon, np.zeros_like(lat), t, road.origin_deg)
+    runs = find_runs(map_to_road(road, ride), 10.0, 210.0)
+    assert len(runs) == 2
+    for run in runs:
+        assert run.time_s == pytest.approx(200.0 / 11.0, abs=0.35)  # 2 m noise at 11 m/s
+
+
+def test_bad_rides() -> None:
+    road = load_road("redebus")
+    ride = read_gpx(DATA_DIR / "redebus_repeated_runs.gpx")
+    untimed = Track(
+        ride.source, ride.lat_deg, ride.lon_deg, ride.ele_m, np.full(ride.n_points, np.nan), ride.origin_deg
+    )
+    with pytest.raises(RoadDataError, match="no timestamps"):
+        map_to_road(road, untimed)
+    with pytest.raises(RoadDataError, match="no fix lies within"):
+        map_to_road(load_road("arcalis"), ride)  # a road elsewhere
+    with pytest.raises(RoadDataError, match="no geographic origin"):
+        map_to_road(l218_like(), ride)
+
+
+def test_ride_runs_cli(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from descent_env.cli import main
+
+    gpx = str(DATA_DIR / "redebus_repeated_runs.gpx")
+    assert (
+        main(["ride", "runs", gpx, "--road", "redebus", "--start-m", "10", "--end-m", "210", "--json"]) == 0
+    )
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["runs"]) == 11
+    assert main(["ride", "runs", gpx, "--road", "arcalis"]) == 2
+    assert "no fix lies within" in capsys.readouterr().err
+
+
+_FIT_CRC = [0x0000, 0xCC01, 0xD801, 0x1400, 0xF001, 0x3C00, 0x2800, 0xE401,
+            0xA001, 0x6C00, 0x7800, 0xB401, 0x5000, 0x9C01, 0x8801, 0x4400]  # fmt: skip
+
+
+def _fit_crc(data: bytes) -> int:
+    """The FIT SDK's CRC-16 (two nibbles a byte)."""
+    crc = 0
+    for byte in data:
+        for nibble in (byte & 0xF, byte >> 4):
+            tmp = _FIT_CRC[crc & 0xF]
+            crc = ((crc >> 4) & 0x0FFF) ^ tmp ^ _FIT_CRC[nibble]
+    return crc
+
+
+def _write_fit(track: Track, path, unix_start: float = 1_630_000_000.0) -> None:
+    """A minimal FIT activity, encoded by hand from the FIT protocol: file_id, then one
+    record (timestamp, position in semicircles, altitude) per point."""
+    import struct
+
+    fit_epoch = 631_065_600  # 1989-12-31T00:00:00Z in Unix seconds
+    body = bytearray()
+    body += bytes([0x40, 0, 0]) + struct.pack("<HB", 0, 1) + bytes([0, 1, 0x00])  # define file_id
+    body += bytes([0x00, 4])  # file_id.type = activity
+    fields = [(253, 4, 0x86), (0, 4, 0x85), (1, 4, 0x85), (2, 2, 0x84)]
+    body += bytes([0x41, 0, 0]) + struct.pack("<HB", 20, len(fields))  # define record (local 1)
+    body += b"".join(bytes(f) for f in fields)
+    for lat, lon, ele, t in zip(track.lat_deg, track.lon_deg, track.ele_m, track.time_s, strict=True):
+        body += bytes([0x01]) + struct.pack(
+            "<IiiH", int(unix_start + t - fit_epoch), round(lat / 180 * 2**31), round(lon / 180 * 2**31),
+            round((ele + 500) * 5),
+        )  # fmt: skip
+    header = struct.pack("<BBHI4s", 14, 0x20, 2132, len(body), b".FIT")
+    header += struct.pack("<H", _fit_crc(header))
+    path.write_bytes(header + bytes(body) + struct.pack("<H", _fit_crc(header + bytes(body))))
+
+
+def test_a_fit_file_gives_the_runs_of_the_same_ride_in_gpx(tmp_path) -> None:
+    from descent_env.road.track import read_fit
+
+    gpx = read_gpx(DATA_DIR / "redebus_repeated_runs.gpx")
+    _write_fit(gpx, tmp_path / "ride.fit")
+    fit = read_fit(tmp_path / "ride.fit")
+    np.testing.assert_allclose(fit.lat_deg, gpx.lat_deg, atol=1e-7)  # semicircles: ~1 cm
+    np.testing.assert_allclose(fit.time_s, gpx.time_s)
+    road = load_road("redebus")
+    a = find_runs(map_to_road(road, gpx), 10.0, 210.0)
+    b = find_runs(map_to_road(road, fit), 10.0, 210.0)
+    assert [r.time_s for r in b] == pytest.approx([r.time_s for r in a], abs=1e-3)
+    broken = tmp_path / "broken.fit"
+    broken.write_bytes((tmp_path / "ride.fit").read_bytes()[:-7] + b"\x00" * 7)
+    with pytest.raises(RoadDataError, match="not a valid FIT file"):
+        read_fit(broken)

@@ -1,0 +1,60 @@
+"""Noisy road data: a GPS survey of a road, and the env riding the road with it as its map."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from descent_env.env import DescentEnv
+from descent_env.road.bundled import load_road
+from descent_env.road.survey import correlated_noise, surveyed_road
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(a**2)))
+
+
+def test_correlated_noise_has_the_std_and_correlation_asked_for() -> None:
+    e = correlated_noise(20_000, 1.5, 4.0, np.random.default_rng(0))
+    assert np.std(e) == pytest.approx(1.5, rel=1e-9)
+    lag = lambda k: np.corrcoef(e[:-k], e[k:])[0, 1]  # noqa: E731
+    # a Gaussian filter of std c gives the correlation exp(−k² / 4c²)
+    assert lag(4) == pytest.approx(np.exp(-16 / 64), abs=0.05)
+    assert lag(24) < 0.05
+
+
+def test_survey_error_grows_with_the_gps_error() -> None:
+    road = load_road("l218-like")
+    assert surveyed_road(road, 0.0) is road
+    curvature = _rms(road.omega_z)
+    errors = {}
+    for sigma in (0.02, 0.5, 2.0):
+        survey = surveyed_road(road, sigma, seed=1)
+        np.testing.assert_array_equal(survey.s_m, road.s_m)
+        np.testing.assert_array_equal(survey.width_left_m, road.width_left_m)
+        np.testing.assert_array_equal(survey.bank_rad, road.bank_rad)
+        errors[sigma] = _rms(survey.omega_z - road.omega_z) / curvature
+    # a near-perfect survey gives the road back (the GPX smoothing and resampling: a few %)
+    assert errors[0.02] < 0.05
+    # curvature errors grow about linearly with the position error (the fit is linear)
+    assert 0.05 < errors[0.5] < 0.3 and 2.5 < errors[2.0] / errors[0.5] < 6
+    same, other = surveyed_road(road, 1.0, seed=3), surveyed_road(road, 1.0, seed=4)
+    np.testing.assert_array_equal(same.omega_z, surveyed_road(road, 1.0, seed=3).omega_z)
+    assert np.abs(same.omega_z - other.omega_z).max() > 1e-3
+    with pytest.raises(ValueError, match="sigma_m"):
+        surveyed_road(road, -1.0)
+
+
+def test_env_rides_the_true_road_and_previews_the_survey() -> None:
+    true, noisy = DescentEnv(), DescentEnv(survey_noise_m=2.0, survey_seed=1)
+    a, b = true.reset(seed=0)[0], noisy.reset(seed=0)[0]
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        act = np.array([rng.uniform(-0.2, 0.3), rng.uniform(-0.05, 0.05)], dtype=np.float32)
+        a, ra, *_ = true.step(act)
+        b, rb, *_ = noisy.step(act)
+        assert ra == rb  # the same road under the wheels
+        np.testing.assert_array_equal(a[:8], b[:8])  # the rider's own state and envelope
+    assert np.abs(a[8:] - b[8:]).max() > 0.01  # the look-ahead comes from the survey
+    with pytest.raises(ValueError, match="procedural"):
+        DescentEnv(procedural=True, survey_noise_m=1.0)
