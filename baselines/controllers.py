@@ -119,17 +119,39 @@ def env_for(spec: str, **env_kwargs: Any) -> DescentEnv:
     return DescentEnv(**env_kwargs)
 
 
+SPEC_HELP = "heuristic | line[:DELTA] | ocp[:SOL.npz] | ocp-open[:SOL.npz] | ocp-resolve | sb3:RUN"
+
+
+def check_spec(spec: str) -> None:
+    """A clear error now, before any work, when ``spec`` names no controller: an unknown
+    kind, a margin that is not a finite number >= 0, a solution or run that is not there."""
+    kind, _, arg = spec.partition(":")
+    if kind == "line" and arg:
+        try:
+            delta = float(arg)
+        except ValueError:
+            delta = float("nan")
+        if not (np.isfinite(delta) and 0 <= delta <= 10):
+            raise ValueError(f"controller {spec!r}: the line's g-g margin must be a number in [0, 10] m/s²")
+    elif kind in ("ocp", "ocp-open") and arg:
+        if not Path(arg).is_file():
+            raise FileNotFoundError(f"{arg}: no such solution file (controller {spec!r})")
+    elif kind == "sb3" and arg:
+        from baselines.train import run_meta
+
+        run_meta(arg)  # the run folder or model and its meta.json, or a clear error
+    elif not ((kind in ("heuristic", "ocp-resolve", "line", "ocp", "ocp-open")) and not arg):
+        raise ValueError(f"unknown controller {spec!r}; use {SPEC_HELP}")
+
+
 def make_controller(spec: str, env: DescentEnv):
     """A controller from its spec (see the module docstring)."""
     kind, _, arg = spec.partition(":")
     if kind == "heuristic" and not arg:
         return CenterlineController(env)
     if kind == "line":
-        try:
-            margin = float(arg) if arg else LINE_MARGIN_MPS2
-        except ValueError:
-            raise ValueError(f"controller {spec!r}: the line's g-g margin must be a number (m/s²)") from None
-        return LineController(env, margin)
+        check_spec(spec)
+        return LineController(env, float(arg) if arg else LINE_MARGIN_MPS2)
     if kind in ("ocp", "ocp-open"):
         from ocp.solution import Solution
 
@@ -146,7 +168,4 @@ def make_controller(spec: str, env: DescentEnv):
         return Resolve(env)
     if kind == "sb3" and arg:
         return Policy(env, arg)
-    raise ValueError(
-        f"unknown controller {spec!r}; use heuristic, line[:DELTA], ocp[:SOL.npz], ocp-open[:SOL.npz], "
-        "ocp-resolve or sb3:MODEL"
-    )
+    raise ValueError(f"unknown controller {spec!r}; use {SPEC_HELP}")

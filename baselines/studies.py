@@ -224,6 +224,7 @@ def generalisation_study(
         )
     if out is not None:
         _write(rows, Path(out), "generalisation")
+        _plot_generalisation(rows, Path(out) / "generalisation.png")
     return rows
 
 
@@ -275,4 +276,35 @@ def _plot_robustness(rows: list[dict], path: Path, road: str, plan_mu: float) ->
         f"{road}: planned / trained at μ = {plan_mu:g}"
         + (f", map from a ±{noise:g} m survey" if noise else "")
     )
+    save_figure(fig, path)
+
+
+def _plot_generalisation(rows: list[dict], path: Path) -> None:
+    """Gap to each road's optimum per controller (bars); a crash is an ✗ at the top."""
+    from descent_env.figures import pyplot, save_figure
+
+    plt = pyplot()
+    roads = list(dict.fromkeys(r["road"] for r in rows))
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    fig, ax = plt.subplots(figsize=(max(6, 1.6 * len(roads) * len(controllers) ** 0.5 + 3), 4.5),
+                           constrained_layout=True)  # fmt: skip
+    width = 0.8 / len(controllers)
+    finished = [r["gap_pct"] for r in rows if r["gap_pct"] is not None]
+    top = max(finished, default=10.0) * 1.15 + 1
+    for k, name in enumerate(controllers):
+        for j, road in enumerate(roads):
+            r = next(x for x in rows if x["road"] == road and x["controller"] == name)
+            x = j + (k - (len(controllers) - 1) / 2) * width
+            if r["gap_pct"] is None:
+                ax.plot(x, top, "x", color=f"C{k}", ms=10, mew=2)
+            else:
+                ax.bar(x, r["gap_pct"], width, color=f"C{k}", label=name if j == 0 else None)
+        ax.plot([], [], "x", color=f"C{k}", label=f"{name}: crashed" if any(
+            x["gap_pct"] is None for x in rows if x["controller"] == name) else None)  # fmt: skip
+    ax.set_xticks(range(len(roads)), roads)
+    ax.set_ylabel("time over the road's optimum [%] (✗: crashed)")
+    ax.set_ylim(0, top * 1.08)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=8)
+    ax.set_title("controllers on roads they were not trained on")
     save_figure(fig, path)

@@ -12,7 +12,10 @@ road's returns over training),
 from __future__ import annotations
 
 import json
+import shutil
+import tempfile
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,6 +24,7 @@ import numpy as np
 
 from baselines.hyperparams import VERSION, algo_defaults
 from baselines.vec_env import make_vec_env
+from descent_env.files import replace_folder, write_atomic
 from descent_env.physics.params import RiderBike
 
 META = "meta.json"
@@ -78,13 +82,20 @@ def train(
     n_envs: int | None = None,
     progress_bar: bool = True,
     overrides: dict[str, Any] | None = None,
+    checkpoint_freq_steps: int = 50_000,
 ) -> Path:
     """Train ``algo`` on ``road`` for ``timesteps`` env steps; returns the run's folder.
 
     ``env_kwargs``: :class:`~descent_env.env.EnvConfig` fields (e.g. ``mu_range`` for domain
     randomisation, ``procedural=True`` to train on random roads). ``eval_road``: the held-out
     road of the EvalCallback ("procedural" draws fixed random descents; None: no eval).
-    ``overrides``: SB3 keyword arguments replacing the defaults."""
+    ``overrides``: SB3 keyword arguments replacing the defaults. ``eval_freq_steps`` and
+    ``checkpoint_freq_steps``: env steps (over all riders) between held-out evaluations and
+    between checkpoints.
+
+    Nothing is lost: the run is trained in a fresh folder beside ``out`` and moved into
+    place only once its model is saved; an earlier run in ``out`` stays whole until then
+    (and is replaced whole)."""
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
@@ -95,9 +106,25 @@ def train(
     n = int(n_envs or spec["n_envs"])
     if timesteps < 1:
         raise ValueError(f"train: timesteps must be >= 1, got {timesteps}")
+    for name, steps in (
+        ("eval_freq_steps", eval_freq_steps),
+        ("checkpoint_freq_steps", checkpoint_freq_steps),
+    ):
+        if not (isinstance(steps, int) and steps >= 1):
+            raise ValueError(f"train: {name} must be an integer >= 1, got {steps!r}")
+    starts = kwargs.get("learning_starts", 0)
+    if timesteps <= starts:
+        warnings.warn(
+            f"train: {algo} collects {starts} steps before it learns (learning_starts); {timesteps} steps "
+            "train nothing: the model stays random",
+            stacklevel=2,
+        )
     env_kwargs = {"road": road, **(env_kwargs or {})}
-    folder = Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
+    final = Path(out)
+    if final.exists() and not final.is_dir():
+        raise FileExistsError(f"{final}: exists and is not a folder")
+    final.parent.mkdir(parents=True, exist_ok=True)
+    folder = Path(tempfile.mkdtemp(prefix=f".{final.name}.training-", dir=final.parent))
     vec = make_vec_env(n, seed=seed, **env_kwargs)
     if spec["normalize_reward"]:
         vec = VecNormalize(vec, norm_obs=False, norm_reward=True, gamma=kwargs["gamma"])
@@ -112,7 +139,7 @@ def train(
     except ImportError:
         pass
     model.set_logger(configure(str(folder), formats))
-    callbacks = [CheckpointCallback(max(eval_freq_steps // n, 1), str(folder / "checkpoints"), "model")]
+    callbacks = [CheckpointCallback(max(checkpoint_freq_steps // n, 1), str(folder / "checkpoints"), "model")]
     if eval_road is not None:
         held_out = {  # the task from its start: no random starts in evaluation
             **env_kwargs,
@@ -152,16 +179,38 @@ def train(
         "seed": seed,
         "eval_road": eval_road,
     }
-    (folder / META).write_text(json.dumps(meta, indent=2))  # now: checkpoints load during training
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=int(timesteps), callback=callbacks, progress_bar=progress_bar)
-    wall = time.perf_counter() - t0
-    model.save(folder / "model.zip")
-    meta |= {"train_wall_s": round(wall, 2), "steps_per_s": round(timesteps / wall, 1)}
-    (folder / META).write_text(json.dumps(meta, indent=2))
-    plot_learning_curves([folder], folder / "learning_curve.png")
-    vec.close()
-    return folder
+    write_atomic(folder / META, json.dumps(meta, indent=2))  # now: checkpoints load during training
+    optimum_s = None
+    try:
+        t0 = time.perf_counter()
+        model.learn(total_timesteps=int(timesteps), callback=callbacks, progress_bar=progress_bar)
+        wall = time.perf_counter() - t0
+        model.save(folder / "model.zip")
+        meta |= {"train_wall_s": round(wall, 2), "steps_per_s": round(timesteps / wall, 1)}
+        if not env_kwargs.get("procedural"):
+            optimum_s = _optimum_s(env_kwargs)
+            meta["optimal_time_s"] = optimum_s
+        write_atomic(folder / META, json.dumps(meta, indent=2))
+        plot_learning_curves([folder], folder / "learning_curve.png", optimum_s=optimum_s)
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)  # the interrupted run; an earlier one in `out` is untouched
+        raise
+    finally:
+        vec.close()
+    replace_folder(folder, final)
+    return final
+
+
+def _optimum_s(env_kwargs: dict[str, Any]) -> float | None:
+    """The OCP optimum of the training task (its road, rider and start), for the learning
+    curve's line; None where it does not converge."""
+    from baselines.controllers import solve_for_env
+    from descent_env.env import DescentEnv
+
+    try:
+        return round(solve_for_env(DescentEnv(**{**env_kwargs, "random_start": False})).time_s, 4)
+    except (RuntimeError, ValueError):
+        return None
 
 
 @dataclass
@@ -240,6 +289,22 @@ def _meta_path(path: Path) -> Path:
     return meta_path
 
 
+def run_meta(path: str | Path) -> dict[str, Any]:
+    """The meta.json of a run (its folder, or a model file in it), read without loading
+    the model: a clear error naming what is missing or unreadable."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such run folder or model file")
+    meta_path = _meta_path(path)
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{meta_path}: not a run's meta.json ({e})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{meta_path}: not a run's meta.json (a {type(meta).__name__}, not an object)")
+    return meta
+
+
 def observation_kwargs(path: str | Path) -> dict[str, Any]:
     """The env options that shape a trained model's observations and actions
     (:data:`LAYOUT_FIELDS`: its preview points, the speed and line previews, the heading
@@ -257,25 +322,35 @@ def observation_kwargs(path: str | Path) -> dict[str, Any]:
 
 
 def plot_learning_curves(runs: list[str | Path], path: str | Path, optimum_s: float | None = None) -> Path:
-    """Minus the mean episode return (the time, for finished episodes) against the steps
-    of each run's ``progress.csv``, and the held-out evaluations where logged."""
+    """Minus the mean episode return (the time, for finished episodes; crash penalties
+    included) against the env steps: each run's training episodes (``progress.csv``), its
+    held-out evaluations (``eval/evaluations.npz``, where logged) and the optimum as a line."""
     import csv
+
+    from matplotlib.ticker import LogLocator, ScalarFormatter
 
     from descent_env.figures import pyplot, save_figure
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 5), constrained_layout=True)
-    for run in runs:
+    for k, run in enumerate(runs):
         run = Path(run)
         with (run / "progress.csv").open() as f:
             rows = [r for r in csv.DictReader(f) if r.get("rollout/ep_rew_mean")]
         steps = [int(float(r["time/total_timesteps"])) for r in rows]
-        ax.plot(
-            steps, [-float(r["rollout/ep_rew_mean"]) for r in rows], lw=1.2, label=f"{run.name} (training)"
-        )
+        ax.plot(steps, [-float(r["rollout/ep_rew_mean"]) for r in rows], lw=1.0, alpha=0.7, color=f"C{k}",
+                label=f"{run.name}: training episodes")  # fmt: skip
+        evals = run / "eval" / "evaluations.npz"
+        if evals.is_file():
+            with np.load(evals, allow_pickle=False) as e:
+                ax.plot(e["timesteps"], -e["results"].mean(axis=1), "o-", ms=3, lw=1.6, color=f"C{k}",
+                        label=f"{run.name}: held-out evaluation")  # fmt: skip
     if optimum_s is not None:
         ax.axhline(optimum_s, color="k", ls="--", lw=1, label=f"OCP optimum {optimum_s:.1f} s")
-    ax.set_yscale("log")
+    ax.set_yscale("log")  # crash penalties span decades above the times of finished runs
+    ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(ScalarFormatter())
+    ax.yaxis.set_minor_formatter(plt.NullFormatter())
     ax.set_xlabel("env steps")
     ax.set_ylabel("− mean episode return [s] (crash penalties included)")
     ax.grid(alpha=0.3, which="both")

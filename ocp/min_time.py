@@ -110,8 +110,13 @@ def node_grid(road: Road, options: OcpOptions) -> np.ndarray:
         return s
     a = road.s_m[0] if options.s_start_m is None else float(options.s_start_m)
     b = road.s_m[-1] if options.s_end_m is None else float(options.s_end_m)
-    if not (road.s_m[0] <= a < b <= road.s_m[-1] + 1e-9):
-        raise ValueError(f"OCP: s range [{a}, {b}] m must lie within the road's [0, {road.length_m:.1f}] m")
+    if not a < b:
+        raise ValueError(f"OCP: s_start_m ({a:g} m) must be below s_end_m ({b:g} m)")
+    if not (road.s_m[0] <= a and b <= road.s_m[-1] + 1e-9):
+        raise ValueError(
+            f"OCP: the segment [{a:g}, {b:g}] m leaves the road, which spans "
+            f"[{road.s_m[0]:g}, {road.s_m[-1]:.1f}] m"
+        )
     if options.nodes is not None and options.spacing_m is not None:
         raise ValueError("OCP: give nodes or spacing_m, not both")
     if options.nodes is not None:
@@ -295,7 +300,9 @@ def _build_nlp(env: Envelope, n_nodes: int, margin_mps2: float, rate_weight: flo
     (dn, dchi, dv, dt), (gx, gy, gz, az) = node_dynamics(n, chi, v, ax, ay, p_node)
     g_shape, g_power = env.casadi_function(margin_mps2)(ax, ay, v, gx, gy, gz, az)
     node = ca.Function(
-        "node", [x5, p_node], [ca.vertcat(dn, dchi, dv / V_SCALE, dt), ca.vertcat(g_shape, g_power)],
+        "node",
+        [x5, p_node],
+        [ca.vertcat(dn, dchi, dv / V_SCALE, dt), ca.vertcat(g_shape, g_power)],
         {"cse": True},
     )
 

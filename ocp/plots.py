@@ -14,19 +14,26 @@ from descent_env.road.ribbon import Road
 from ocp.solution import Solution
 
 
+def file_stem(name: str) -> str:
+    """A road's name as a file-name stem (letters, digits, '-', '_')."""
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in name).strip("_") or "road"
+
+
 def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envelope | None = None,
                   rider_line: tuple[np.ndarray, np.ndarray] | None = None) -> list[Path]:  # fmt: skip
-    """Write line.png, profiles.png and (with an envelope) gg_usage.png into ``folder``."""
+    """Write ROAD_line.png, ROAD_profiles.png and (with an envelope) ROAD_gg_usage.png
+    into ``folder`` (ROAD: the road's name, so that solves of several roads share a folder)."""
     from matplotlib.collections import LineCollection
 
     plt = pyplot()
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    paths = []
+    stem, paths = file_stem(sol.road_name), []
+    state = "optimum" if sol.converged else f"NOT converged ({sol.status})"
 
     fig, ax = plt.subplots(figsize=(10, 8), constrained_layout=True)
     left, right = road_edges(road)
-    ax.plot(left[:, 0], left[:, 1], "k-", lw=0.7)
+    ax.plot(left[:, 0], left[:, 1], "k-", lw=0.7, label="road edges")
     ax.plot(right[:, 0], right[:, 1], "k-", lw=0.7)
     pts = np.column_stack([sol.x_m, sol.y_m])
     seg = np.stack([pts[:-1], pts[1:]], axis=1)
@@ -37,44 +44,68 @@ def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envel
     if rider_line is not None:
         w = road.world(*rider_line)
         ax.plot(w[:, 0], w[:, 1], "r--", lw=1, label="rider")
-        ax.legend()
+    ax.legend(loc="best", fontsize=8)
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title(f"{sol.road_name}: optimal line, {sol.time_s:.2f} s ({sol.status})")
+    ax.set_title(f"{sol.road_name}: {state} line, {sol.time_s:.2f} s")
     ax.set_xlabel("east x [m]")
     ax.set_ylabel("north y [m]")
-    paths.append(save_figure(fig, folder / "line.png", dpi=110))
+    paths.append(save_figure(fig, folder / f"{stem}_line.png", dpi=110))
 
     fig, axes = plt.subplots(4, 1, figsize=(11, 9), sharex=True, constrained_layout=True)
-    axes[0].plot(sol.s_m, 3.6 * sol.v_mps)
+    axes[0].plot(sol.s_m, 3.6 * sol.v_mps, label="speed")
     axes[0].set_ylabel("v [km/h]")
-    axes[1].plot(sol.s_m, sol.ax_mps2, label="a_x")
-    axes[1].plot(sol.s_m, sol.ay_mps2, label="a_y")
+    axes[1].plot(sol.s_m, sol.ax_mps2, label="a_x (forward)")
+    axes[1].plot(sol.s_m, sol.ay_mps2, label="a_y (left)")
     axes[1].set_ylabel("a [m/s²]")
-    axes[1].legend(fontsize=8)
-    axes[2].plot(sol.s_m, sol.n_m)
-    axes[2].plot(sol.s_m, road.interp(sol.s_m, "width_left_m"), "k:", lw=0.7)
+    axes[2].plot(sol.s_m, sol.n_m, label="line n")
+    axes[2].plot(sol.s_m, road.interp(sol.s_m, "width_left_m"), "k:", lw=0.7, label="road edges")
     axes[2].plot(sol.s_m, -road.interp(sol.s_m, "width_right_m"), "k:", lw=0.7)
     axes[2].set_ylabel("n [m] (+ left)")
-    axes[3].plot(sol.s_m, sol.usage)
+    axes[3].plot(sol.s_m, sol.usage, label="share of the g-g envelope used")
     axes[3].set_ylabel("g-g usage")
     axes[3].set_xlabel("s [m]")
     for a in axes:
         a.grid(alpha=0.3)
-    paths.append(save_figure(fig, folder / "profiles.png", dpi=110))
+        a.legend(fontsize=8, loc="upper right")
+    fig.suptitle(f"{sol.road_name}: {state}, {sol.time_s:.2f} s; speed, accelerations, line and envelope "
+                 "usage along the road")  # fmt: skip
+    paths.append(save_figure(fig, folder / f"{stem}_profiles.png", dpi=110))
 
     if envelope is not None:
-        fig, ax = plt.subplots(figsize=(7, 7), constrained_layout=True)
-        sc = ax.scatter(sol.ay_mps2, sol.ax_mps2, c=sol.s_m, s=4, cmap="plasma")
-        fig.colorbar(sc, ax=ax, label="s [m]")
-        for i in np.unique(np.linspace(0, sol.nodes - 1, 5).astype(int)):
-            loads = Loads.at(road, sol.s_m[i], sol.n_m[i], sol.chi_rad[i], sol.v_mps[i])
-            loads = Loads(*(float(getattr(loads, k)) for k in ("v_mps", "g_x", "g_y", "g_z", "a_z")))
-            _, bx, by = envelope.boundary(loads, 360, sol.margin_mps2)
-            draw_gg(ax, bx, by, f"s = {sol.s_m[i]:.0f} m", lw=0.8, alpha=0.7)
-        ax.legend(fontsize=7)
-        ax.set_title("controls over local envelopes")
-        paths.append(save_figure(fig, folder / "gg_usage.png", dpi=110))
+        paths.append(plot_gg_usage(road, sol, envelope, folder / f"{stem}_gg_usage.png"))
     return paths
+
+
+def plot_gg_usage(road: Road, sol: Solution, envelope: Envelope, path: str | Path) -> Path:
+    """The controls in the g-g diagram, coloured by the share of their own node's envelope
+    they use; the envelopes of five nodes (the hardest braking, the most left and right,
+    the strongest drive, the slowest point) drawn with their node's control marked. Each
+    node's envelope differs with its speed and loads, so a point is judged by its own."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9.5, 6.5), constrained_layout=True)
+    sc = ax.scatter(sol.ay_mps2, sol.ax_mps2, c=sol.usage, s=4, cmap="inferno_r", vmin=0.0, vmax=1.0)
+    fig.colorbar(sc, ax=ax, label="share of its own node's envelope used")
+    picks = {"hardest braking": int(np.argmin(sol.ax_mps2)), "most left": int(np.argmax(sol.ay_mps2)),
+             "most right": int(np.argmin(sol.ay_mps2)), "strongest drive": int(np.argmax(sol.ax_mps2)),
+             "slowest": int(np.argmin(sol.v_mps))}  # fmt: skip
+    extent = [sol.ay_mps2.min(), sol.ay_mps2.max(), sol.ax_mps2.min(), sol.ax_mps2.max()]
+    for (label, i), colour in zip(picks.items(), ("C0", "C1", "C2", "C3", "C4"), strict=True):
+        at = (float(getattr(sol, k)[i]) for k in ("s_m", "n_m", "chi_rad", "v_mps"))
+        loads = Loads.at(road, *at)
+        _, bx, by = envelope.boundary(loads, 360, sol.margin_mps2)
+        draw_gg(ax, bx, by, f"{label}: s = {sol.s_m[i]:.0f} m, {3.6 * sol.v_mps[i]:.0f} km/h", lw=0.9,
+                color=colour)  # fmt: skip
+        ax.plot(sol.ay_mps2[i], sol.ax_mps2[i], "o", ms=7, mfc="none", color=colour)
+        extent = [min(extent[0], by.min()), max(extent[1], by.max()), min(extent[2], bx.min()),
+                  max(extent[3], bx.max())]  # fmt: skip
+    pad = 0.05 * max(extent[1] - extent[0], extent[3] - extent[2])
+    ax.set_xlim(extent[0] - pad, extent[1] + pad)
+    ax.set_ylim(extent[2] - pad, extent[3] + pad)
+    ax.set_aspect("equal", adjustable="box")  # (draw_gg's datalim would widen the limits again)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title(f"{sol.road_name}: the controls and five nodes' envelopes (circled: that node's control)",
+                 fontsize=9)  # fmt: skip
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_run_analysis(road: Road, analysis, path: str | Path, title: str = "") -> Path:

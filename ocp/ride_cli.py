@@ -10,6 +10,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from descent_env.cli.args import number, output_dir
 from descent_env.cli.ride import add_ride_arguments, gates, ride_commands
 from descent_env.errors import RoadDataError
 from descent_env.physics.params import PRESETS, preset
@@ -20,17 +21,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         "analyse", help="each run against the free and the fixed-line optimum: where time is lost"
     )
     add_ride_arguments(p)
-    p.add_argument("--preset", default="thesis", choices=sorted(PRESETS))
-    p.add_argument("--mu", type=float)
-    p.add_argument("--spacing-m", type=float, default=1.0, help="OCP grid spacing (default 1 m)")
+    p.add_argument("--preset", default="thesis", choices=sorted(PRESETS), help="the rider and bike")
+    p.add_argument("--mu", type=number(0.2, 1.4), help="tyre-road friction (default: the preset's)")
+    p.add_argument("--spacing-m", type=number(0.1, 10), default=1.0, help="OCP grid spacing")
     p.add_argument(
         "--line-tolerance-m",
-        type=float,
+        type=number(0, 20),
         default=None,
         help="how far the fixed-line optimum may stray from the rider's estimated line "
         "(default: the fixes' RMS distance from it; 0 fixes the line)",
     )
-    p.add_argument("--out", metavar="DIR", help="write analysis.json, runs/segments/corners CSV and figures")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        type=output_dir,
+        help="write analysis.json, runs/segments/corners CSV and figures",
+    )
     p.set_defaults(func=_analyse)
 
 
@@ -67,7 +73,7 @@ def _analyse(args: argparse.Namespace) -> int:
         )
         analyses.append(a)
         rows.append({"run": i} | a.summary())
-    out = {"ride": args.ride, "road": road.name, "start_m": start, "end_m": end, "preset": args.preset}
+    out = {"ride": str(args.ride), "road": road.name, "start_m": start, "end_m": end, "preset": args.preset}
     out["runs"] = rows
     if args.out:
         from ocp.plots import plot_loss_split, plot_ride_gg, plot_run_analysis

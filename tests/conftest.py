@@ -18,9 +18,25 @@ def shared_data() -> Path:
     return SHARED_DATA
 
 
+_MADE: list[str] = []
+
+
 def pytest_configure(config: pytest.Config) -> None:
-    # g-g databases built by the tests go to a fresh cache, not the user's
-    os.environ.setdefault("DESCENT_CACHE", tempfile.mkdtemp(prefix="descent-test-cache-"))
+    # g-g databases built by the tests go to a fresh cache, not the user's (removed at the
+    # end); the compiled kernels, keyed by their sources' hash, may stay in the user's
+    from descent_env.paths import cache_root
+
+    os.environ.setdefault("DESCENT_KERNEL_CACHE", str(cache_root()))
+    if "DESCENT_CACHE" not in os.environ:
+        _MADE.append(tempfile.mkdtemp(prefix="descent-test-cache-"))
+        os.environ["DESCENT_CACHE"] = _MADE[-1]
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    import shutil
+
+    for path in _MADE:
+        shutil.rmtree(path, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

@@ -16,16 +16,27 @@ ROOT = Path(__file__).resolve().parents[1]
 ALLOWED = {
     "errors": set(),
     "paths": set(),
-    "physics": {"errors", "paths"},
-    "road": {"errors", "paths"},
-    "figures": {"road", "errors"},
-    "envelope": {"physics", "errors", "paths"},
+    "files": set(),
+    "physics": {"errors", "paths", "files"},
+    "road": {"errors", "paths", "files"},
+    "figures": {"road", "errors", "files"},
+    "envelope": {"physics", "errors", "paths", "files"},
     "planning": {"physics", "road", "envelope", "errors"},
-    "env": {"physics", "road", "envelope", "planning", "figures", "errors"},
+    "env": {"physics", "road", "envelope", "planning", "figures", "errors", "files"},
     "controllers": {"physics", "road", "envelope", "planning", "env", "errors"},
-    "rides": {"physics", "road", "errors"},
-    "cli": {"physics", "road", "envelope", "planning", "env", "controllers", "rides", "figures", "errors",
-            "paths"},  # fmt: skip
+    "rides": {"physics", "road", "errors", "files"},
+    "cli": {
+        "physics",
+        "road",
+        "envelope",
+        "planning",
+        "env",
+        "controllers",
+        "rides",
+        "figures",
+        "errors",
+        "paths",
+    },  # fmt: skip
 }
 PACKAGES = ("descent_env", "ocp", "baselines")
 LAYER = {"descent_env": 0, "ocp": 1, "baselines": 2}
@@ -134,3 +145,22 @@ def test_the_road_commands_load_neither_torch_nor_casadi(tmp_path) -> None:
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True,
                          cwd=tmp_path)  # fmt: skip
     assert "HEAVY []" in out.stdout, out.stdout[-300:]
+
+
+def test_every_option_of_every_command_says_what_it_is() -> None:
+    """Each option of each ``descent`` command has help text (so its default shows)."""
+    import argparse
+
+    from descent_env.cli import build_parser
+
+    def walk(parser: argparse.ArgumentParser, name: str):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub_name, sub in action.choices.items():
+                    yield from walk(sub, f"{name} {sub_name}")
+            elif not isinstance(action, argparse._HelpAction | argparse._VersionAction):
+                yield name, action
+
+    missing = [f"{name} {'/'.join(a.option_strings) or a.dest}" for name, a in walk(build_parser(), "descent")
+               if not a.help]  # fmt: skip
+    assert not missing, f"options without help: {missing}"

@@ -26,11 +26,32 @@ from descent_env.errors import RoadDataError
 ENTRY_POINT_GROUP = "descent.commands"
 
 
+class DefaultsFormatter(argparse.HelpFormatter):
+    """Help that shows each option's default, where it has one worth showing (not for
+    flags, required options, or options whose help says what an unset value means)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            "default" in text
+            or action.required
+            or not action.option_strings
+            or default is None
+            or default is False
+            or default is argparse.SUPPRESS
+            or (isinstance(default, list) and not default)
+        ):
+            return text
+        shown = ",".join(f"{v:g}" for v in default) if isinstance(default, tuple) else "%(default)s"
+        return f"{text} (default: {shown})"
+
+
 class DescentParser(argparse.ArgumentParser):
     """Every parser of the command line shows its defaults in ``--help``."""
 
     def __init__(self, *args, **kwargs) -> None:
-        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        kwargs.setdefault("formatter_class", DefaultsFormatter)
         super().__init__(*args, **kwargs)
 
 
@@ -58,7 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as e:  # --help, --version (0) and argparse's own errors (2), as a return value
+        return int(e.code or 0) if not isinstance(e.code, str) else 2
     try:
         return int(args.func(args) or 0)
     except (RoadDataError, ValueError, FileNotFoundError, IsADirectoryError, NotADirectoryError,

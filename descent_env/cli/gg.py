@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from descent_env.cli.args import number, output_dir, output_file
 from descent_env.envelope.query import Envelope
 from descent_env.physics.loads import Loads
 from descent_env.physics.params import BRAKING_STRATEGIES, PRESETS, RiderBike, preset
@@ -23,21 +24,38 @@ def register(sub: argparse._SubParsersAction) -> None:
         "for the rider. 'sensitivity -o DIR': the thesis's chapter-4 figures.",
     )
     p.add_argument("action", nargs="?", choices=("build", "sensitivity"), help="optional action")
-    p.add_argument("--speed-mps", type=float, default=10.0)
-    p.add_argument("--pitch-deg", type=float, default=0.0, help="+ downhill")
-    p.add_argument("--bank-deg", type=float, default=0.0, help="+ left edge up")
-    p.add_argument("--normal-accel-mps2", type=float, default=0.0, help="a_z: + in a sag, - over a crest")
-    p.add_argument("--preset", default="thesis", choices=sorted(PRESETS))
-    p.add_argument("--mu", type=float)
-    p.add_argument("--power-w", type=float)
-    p.add_argument("--mass-kg", type=float)
-    p.add_argument("--cda-m2", type=float)
-    p.add_argument("--braking", choices=BRAKING_STRATEGIES)
-    p.add_argument("--margin-mps2", type=float, default=0.0, help="safety margin δ")
-    p.add_argument("--directions", type=int, default=72, help="boundary points (>= 72 recommended)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--speed-mps", type=number(0, 60, low_open=True), default=10.0, help="speed")
+    p.add_argument("--pitch-deg", type=number(-45, 45), default=0.0, help="road pitch, + downhill")
+    p.add_argument("--bank-deg", type=number(-45, 45), default=0.0, help="road bank, + left edge up")
+    p.add_argument(
+        "--normal-accel-mps2",
+        type=number(-8, 30),
+        default=0.0,
+        help="a_z: + in a sag, - over a crest (below -g cos ϑ the rider would leave the road)",
+    )
+    p.add_argument("--preset", default="thesis", choices=sorted(PRESETS), help="the rider and bike")
+    p.add_argument("--mu", type=number(0.2, 1.4), help="tyre-road friction (default: the preset's)")
+    p.add_argument("--power-w", type=number(0, 3000), help="power (default: the preset's)")
+    p.add_argument("--mass-kg", type=number(30, 200), help="rider and bike mass (default: the preset's)")
+    p.add_argument("--cda-m2", type=number(0, 2), help="drag area C_dA (default: the preset's)")
+    p.add_argument("--braking", choices=BRAKING_STRATEGIES, help="braking strategy (default: the preset's)")
+    p.add_argument("--margin-mps2", type=number(0, 10), default=0.0, help="safety margin δ on the envelope")
+    p.add_argument(
+        "--directions",
+        type=number(8, 20_000, integer=True),
+        default=72,
+        help="boundary points (>= 72 recommended)",
+    )
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("-o", "--output", help="FILE.png for the diagram; DIR for sensitivity")
     p.set_defaults(func=_run)
+
+
+def env_file(rider: RiderBike) -> Path:
+    """Where the rider's default database is cached."""
+    from descent_env.envelope.build import N_DIRECTIONS, cache_dir, mu_grid_for, table_key
+
+    return cache_dir() / f"gg_{table_key(rider, mu_grid_for(rider), N_DIRECTIONS)}.npz"
 
 
 def rider_from_args(args: argparse.Namespace) -> RiderBike:
@@ -59,23 +77,34 @@ def rider_from_args(args: argparse.Namespace) -> RiderBike:
 def _run(args: argparse.Namespace) -> int:
     rider = rider_from_args(args)
     if args.action == "build":
-        env = Envelope.for_rider(rider, rebuild=True, verbose=True)
-        info = {"key": env.key, "build_s": round(env.build_s, 2), "directions": len(env.beta_rad)}
-        print(json.dumps({**info, "mu_grid": [float(m) for m in env.mu_grid]}))
+        env = Envelope.for_rider(rider, rebuild=True, verbose=not args.json)
+        info = {"key": env.key, "file": str(env_file(rider)), "build_s": round(env.build_s, 2),
+                "directions": len(env.beta_rad), "mu_grid": [float(m) for m in env.mu_grid]}  # fmt: skip
+        if args.json:
+            print(json.dumps(info))
+        else:
+            size = f"{len(info['mu_grid'])} μ x {info['directions']} directions"
+            print(f"built the g-g database of {args.preset} in {info['build_s']} s ({size}): {info['file']}")
         return 0
     if args.action == "sensitivity":
         if not args.output:
             raise ValueError("gg sensitivity: give the output folder with -o DIR")
-        for path in sensitivity_figures(rider, Path(args.output), args.speed_mps):
+        folder = output_dir(args.output)
+        for path in sensitivity_figures(rider, folder, args.speed_mps):
             print(path)
         return 0
-    if not (math.isfinite(args.speed_mps) and args.speed_mps > 0):
-        raise ValueError(f"--speed-mps must be > 0, got {args.speed_mps}")
-    if args.directions < 8:
-        raise ValueError(f"--directions must be >= 8, got {args.directions}")
+    output = output_file(".png")(args.output) if args.output else None
     env = Envelope.for_rider(rider, verbose=not args.json)
     loads = Loads.on_road(args.speed_mps, math.radians(args.pitch_deg), math.radians(args.bank_deg))
     loads = replace(loads, a_z=args.normal_accel_mps2)
+    if not loads.g_z + loads.a_z < 0:  # (a_z − g_z > 0: the road presses on the tyres)
+        raise ValueError(f"--normal-accel-mps2 {args.normal_accel_mps2:g}: the rider would leave the road")
+    room = env.margin_room_mps2(loads)
+    if args.margin_mps2 >= room:
+        raise ValueError(
+            f"--margin-mps2 {args.margin_mps2:g}: the envelope has room for less than "
+            f"{room:.2f} m/s² here (its smallest radius)"
+        )
     alpha, ax, ay = env.boundary(loads, args.directions, args.margin_mps2)
     out = {
         "speed_mps": args.speed_mps,
@@ -92,12 +121,14 @@ def _run(args: argparse.Namespace) -> int:
     if args.output:
         from descent_env.figures import plot_gg
 
-        title = (f"v {args.speed_mps:g} m/s, pitch {args.pitch_deg:g}°, bank {args.bank_deg:g}°, "
-                 f"μ {rider.mu:g}, {rider.braking}, δ {args.margin_mps2:g}")  # fmt: skip
+        title = (
+            f"v {args.speed_mps:g} m/s, pitch {args.pitch_deg:g}°, bank {args.bank_deg:g}°, "
+            f"μ {rider.mu:g}, {rider.braking}, δ {args.margin_mps2:g}"
+        )
         _, pax, pay = env.boundary(loads, max(args.directions, 360), args.margin_mps2)
-        out["plot"] = str(plot_gg([("envelope", pax, pay)], args.output, title))
+        out["plot"] = str(plot_gg([("envelope", pax, pay)], output, title))
     if args.json:
-        print(json.dumps(out))
+        print(json.dumps(out, allow_nan=False))
     else:
         for k in (
             "max_brake_mps2",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from descent_env.cli.args import input_file, number
 from descent_env.rides.runs import find_runs, map_to_road
 from descent_env.road.bundled import BUNDLED, load_road
 from descent_env.road.track import read_ride
@@ -21,17 +22,32 @@ def ride_commands(sub: argparse._SubParsersAction) -> argparse._SubParsersAction
 
 def add_ride_arguments(p: argparse.ArgumentParser) -> None:
     """The ride, road, gates and offset arguments shared by the ``ride`` commands."""
-    p.add_argument("ride", help="a GPX or FIT file with timestamps")
+    p.add_argument("ride", type=input_file, help="a GPX or FIT file with timestamps")
     p.add_argument("--road", required=True, help=f"bundled name ({', '.join(BUNDLED)}) or a road file")
-    p.add_argument("--start-m", type=float, default=None, help="start gate s (default 10 m)")
-    p.add_argument("--end-m", type=float, default=None, help="finish gate s (default 10 m before the end)")
-    p.add_argument("--max-offset-m", type=float, default=15.0, help="fixes farther off the road are ignored")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--start-m", type=number(0), default=None, help="start gate s (10 m if unset)")
+    p.add_argument(
+        "--end-m", type=number(0), default=None, help="finish gate s (10 m before the end if unset)"
+    )
+    p.add_argument(
+        "--max-offset-m",
+        type=number(0, 500, low_open=True),
+        default=15.0,
+        help="fixes farther off the road are ignored",
+    )
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
 def gates(args: argparse.Namespace, road) -> tuple[float, float]:
+    """The start and finish gates, checked against the road (a gate off it, or the finish
+    before the start, is a clear error rather than "0 runs")."""
     start = 10.0 if args.start_m is None else args.start_m
-    return start, road.length_m - 10.0 if args.end_m is None else args.end_m
+    end = road.length_m - 10.0 if args.end_m is None else args.end_m
+    for flag, s in (("--start-m", start), ("--end-m", end)):
+        if not 0.0 <= s <= road.length_m:
+            raise ValueError(f"{flag} {s:g}: off the road {road.name}, which is {road.length_m:.1f} m long")
+    if not start < end:
+        raise ValueError(f"--start-m {start:g} must be below --end-m {end:g}")
+    return start, end
 
 
 def register(sub: argparse._SubParsersAction) -> None:

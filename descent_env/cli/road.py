@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from descent_env.cli.args import number, output_file
 from descent_env.road.bundled import BUNDLED, load_road
 from descent_env.road.ribbon import Road
 
@@ -16,22 +17,32 @@ def register(sub: argparse._SubParsersAction) -> None:
     info = cmds.add_parser("info", help="length, drop, grades, radius, smoothing")
     _road_args(info)
     info.add_argument("--json", action="store_true", help="print JSON")
-    info.add_argument("--plot", metavar="FILE.png", help="also draw the road")
+    info.add_argument("--plot", metavar="FILE.png", type=output_file(".png"), help="also draw the road")
     info.set_defaults(func=_info)
 
     plot = cmds.add_parser("plot", help="plan view, elevation, curvature, bank, grade")
     _road_args(plot)
-    plot.add_argument("-o", "--output", required=True, metavar="FILE.png")
+    plot.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="FILE.png",
+        type=output_file(".png"),
+        help="the figure to write",
+    )
     plot.set_defaults(func=_plot)
 
     lst = cmds.add_parser("list", help="the bundled roads")
+    lst.add_argument("--json", action="store_true", help="print JSON")
     lst.set_defaults(func=_list)
 
 
 def _road_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("road", help=f"bundled name ({', '.join(BUNDLED)}) or a file (.csv, .gpx, .kml)")
-    p.add_argument("--width-m", type=float, help="total width when the file gives none (default 3 m)")
-    p.add_argument("--spacing-m", type=float, help="grid spacing of the road (default 1 m)")
+    p.add_argument(
+        "--width-m", type=number(0.5, 50), help="total width when the file gives none (3 m if unset)"
+    )
+    p.add_argument("--spacing-m", type=number(0.05, 20), help="grid spacing of the road (1 m if unset)")
 
 
 def _load(args: argparse.Namespace) -> Road:
@@ -62,6 +73,17 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
+    if args.json:
+        print(
+            json.dumps(
+                [
+                    {"name": r.name, "description": r.description, "licence": r.licence}
+                    for r in BUNDLED.values()
+                ],
+                indent=2,
+            )
+        )
+        return 0
     for r in BUNDLED.values():
         print(f"{r.name:>12}  {r.description}\n{'':>14}licence: {r.licence}")
     return 0

@@ -287,6 +287,14 @@ class Envelope:
         out = kernels.radius_many(*(a.flatten() for a in arrays), float(margin_mps2), coef, grid, par)
         return out.reshape(arrays[0].shape)
 
+    def margin_room_mps2(self, loads: Loads, mu: Any = None) -> float:
+        """The largest safety margin δ the envelope has room for under ``loads`` (scalar):
+        its smallest radius about the interior point, ρ_min ν (m/s²). A margin as large
+        leaves nothing in some direction."""
+        _, _, nu, _ = self.tau(0.0, 0.0, loads)
+        beta = np.linspace(-np.pi, np.pi, 721)
+        return float(np.min(self.rho(beta, np.full(beta.shape, self.rider.mu if mu is None else mu))) * nu)
+
     def radius_from_origin(
         self, alpha_rad: Any, loads: Loads, margin_mps2: float = 0.0, mu: Any = None, far: bool = True
     ) -> np.ndarray:

@@ -35,8 +35,12 @@ def source_key(folder: Path = _HERE) -> str:
 
 
 def kernel_cache_dir() -> Path | None:
-    """The cache folder of the current sources, or None where it cannot be written."""
-    path = cache_root() / "numba" / source_key()
+    """The cache folder of the current sources (under ``$DESCENT_KERNEL_CACHE``, else the
+    package's cache root), or None where it cannot be written."""
+    root = (
+        Path(os.environ["DESCENT_KERNEL_CACHE"]) if os.environ.get("DESCENT_KERNEL_CACHE") else cache_root()
+    )
+    path = root / "numba" / source_key()
     try:
         path.mkdir(parents=True, exist_ok=True)
         tempfile.TemporaryFile(dir=path).close()

@@ -123,7 +123,7 @@ def test_rollout_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert out["episodes"] == 2 and len(out["per_episode"]) == 2 and out["finish_rate"] == 1.0
     assert out["mean_time_s"] == pytest.approx(out["per_episode"][0]["time_s"])
     assert main(["rollout", "redebus", "--controller", "sb3:/no/such/run"]) == 2
-    assert "no such model file" in capsys.readouterr().err
+    assert "no such run folder or model file" in capsys.readouterr().err
 
 
 def test_noisy_road_data_costs_the_planners_time(tmp_path) -> None:

@@ -18,7 +18,7 @@ def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("select")
     tiny = {"n_steps": 64, "batch_size": 64, "n_epochs": 2}
     ranges = {"procedural_radius_m": (6.0, 60.0)}
-    return train("redebus", "ppo", 512, 1, out, env_kwargs=ranges, eval_road=None, eval_freq_steps=128,
+    return train("redebus", "ppo", 512, 1, out, env_kwargs=ranges, eval_road=None, checkpoint_freq_steps=128,
                  n_envs=2, progress_bar=False, overrides=tiny)  # fmt: skip
 
 

@@ -23,6 +23,7 @@ def ppo_run(tmp_path_factory):
         out,
         eval_road="redebus",
         eval_freq_steps=256,
+        checkpoint_freq_steps=256,
         eval_episodes=1,
         n_envs=2,
         progress_bar=False,
@@ -91,7 +92,7 @@ def test_train_cli_rejects_an_unknown_algorithm(tmp_path, capsys) -> None:
     from descent_env.cli import main
 
     assert main(["train", "redebus", "--algo", "dqn", "--timesteps", "10", "--out", str(tmp_path)]) == 2
-    assert "unknown algorithm 'dqn'" in capsys.readouterr().err
+    assert "invalid choice: 'dqn'" in capsys.readouterr().err
     bad = [
         "train",
         "redebus",

@@ -133,7 +133,8 @@ def test_non_convergence_is_reported(envelopes) -> None:
         (OcpOptions(lateral_margin_m=3.5), "narrower than the lateral margins"),
         (OcpOptions(v0_mps=0.0), "v0_mps must be > 0"),
         (OcpOptions(spacing_m=15.0), "too coarse for the smallest radius"),
-        (OcpOptions(s_start_m=100.0, s_end_m=5000.0), "s range"),
+        (OcpOptions(s_start_m=100.0, s_end_m=5000.0), "leaves the road"),
+        (OcpOptions(s_start_m=1700.0, s_end_m=1600.0), "must be below s_end_m"),
         (OcpOptions(n0_m=5.0), "n0_m"),
     ],
 )

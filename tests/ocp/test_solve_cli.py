@@ -27,7 +27,8 @@ def test_solve_json_and_files(envelopes, tmp_path, capsys: pytest.CaptureFixture
     assert info["converged"] is True and info["nodes"] == 111
     assert 12.0 < info["time_s"] < 16.0  # 220 m through the 20 m hairpin from 18 m/s
     assert out.is_file() and out.with_suffix(".json").is_file() and out.with_suffix(".csv").is_file()
-    assert {p.rsplit("/", 1)[-1] for p in info["plots"]} == {"line.png", "profiles.png", "gg_usage.png"}
+    names = {p.rsplit("/", 1)[-1] for p in info["plots"]}
+    assert names == {"l218-like_line.png", "l218-like_profiles.png", "l218-like_gg_usage.png"}
 
 
 def test_solve_fixed_line_file(envelopes, tmp_path, capsys: pytest.CaptureFixture[str]) -> None:

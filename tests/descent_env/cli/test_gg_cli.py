@@ -40,9 +40,9 @@ def test_gg_options_and_plot(envelopes, tmp_path, capsys: pytest.CaptureFixture[
 
 def test_gg_bad_input(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["gg", "--speed-mps", "nan"]) == 2
-    assert "--speed-mps must be > 0" in capsys.readouterr().err
+    assert "--speed-mps: expected a finite number in (0, 60], got 'nan'" in capsys.readouterr().err
     assert main(["gg", "--mu", "-1"]) == 2
-    assert "RiderBike.mu" in capsys.readouterr().err
+    assert "--mu: expected a finite number in [0.2, 1.4], got '-1'" in capsys.readouterr().err
 
 
 def test_sensitivity_trends() -> None:

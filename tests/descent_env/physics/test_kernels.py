@@ -78,11 +78,14 @@ def test_an_edit_of_the_shared_physics_recompiles_the_kernels(tmp_path) -> None:
 
     # -S: no site hooks, so the copy is imported and not the installed package
     path = os.pathsep.join([str(tmp_path / "src"), str(Path(numba.__file__).parents[1])])
-    env = {**os.environ, "PYTHONPATH": path, "DESCENT_CACHE": str(tmp_path / "cache")}
-    probe = "\n".join([
-        "import descent_env.physics.kernels as k, descent_env.physics.kernel_cache as c",
-        "print(k.__file__, c.source_key(), k._derivatives(1.0, 0, 10.0, 2.0, 0, 0, 0, 1.0, 1.0, 0))",
-    ])  # (cos χ, sin χ, v, a_x, a_y, Ω_x, Ω_z, ρ, cos ε, sin ε)
+    env = {**os.environ, "PYTHONPATH": path, "DESCENT_CACHE": str(tmp_path / "cache"),
+           "DESCENT_KERNEL_CACHE": ""}  # fmt: skip
+    probe = "\n".join(
+        [
+            "import descent_env.physics.kernels as k, descent_env.physics.kernel_cache as c",
+            "print(k.__file__, c.source_key(), k._derivatives(1.0, 0, 10.0, 2.0, 0, 0, 0, 1.0, 1.0, 0))",
+        ]
+    )  # (cos χ, sin χ, v, a_x, a_y, Ω_x, Ω_z, ρ, cos ε, sin ε)
 
     def run() -> list[str]:  # (from tmp_path: the checkout's own folder is not on the path)
         out = subprocess.run([sys.executable, "-S", "-c", probe], env=env, cwd=tmp_path, capture_output=True,
