@@ -38,6 +38,8 @@ def compare(
             "braking_share": round(optimum.braking_share, 4),
             "max_abs_ay_mps2": round(float(np.abs(optimum.ay_mps2).max()), 3),
             "clip_share": None,
+            "crash_rate": 0.0,
+            "crash_s_m": None,
         }
     ]
     traces = {}
@@ -55,9 +57,11 @@ def compare(
                 "braking_share": round(float(np.mean([r["braking_share"] for r in episodes_rows])), 4),
                 "max_abs_ay_mps2": round(float(np.max([r["max_abs_ay_mps2"] for r in episodes_rows])), 3),
                 "clip_share": round(summary["mean_clip_share"], 4),
+                "crash_rate": summary["crash_rate"],
+                "crash_s_m": _mean_or_none([r["s_end_m"] for r in episodes_rows if r["crashed"]]),
             }
         )
-        traces[spec] = episodes_rows[0]["trace"]
+        traces[spec] = {**episodes_rows[0]["trace"], "crashed": episodes_rows[0]["crashed"]}
     result = {"road": env.road.name, "optimum": optimum.summary(), "rows": rows}
     if out is not None:
         folder = Path(out)
@@ -73,7 +77,8 @@ def compare(
 
 
 def plot_compare(env: DescentEnv, optimum, traces: dict[str, dict], folder: Path) -> list[Path]:
-    """speed.png (v against s), line.png (n against s between the edges), usage.png."""
+    """speed.png (v against s), line.png (n against s between the edges), usage.png; a
+    controller whose first episode crashed ends in an ✗ where it left the road."""
     from descent_env.figures import pyplot, save_figure
 
     plt = pyplot()
@@ -88,8 +93,11 @@ def plot_compare(env: DescentEnv, optimum, traces: dict[str, dict], folder: Path
         scale = 3.6 if key == "v_mps" else 1.0
         ref = optimum.v_mps if key == "v_mps" else optimum.n_m if key == "n_m" else optimum.usage
         ax.plot(optimum.s_m, scale * ref, "k-", lw=1.6, label=f"OCP optimum {optimum.time_s:.1f} s")
-        for spec, tr in traces.items():
-            ax.plot(tr["s_m"], scale * tr[key], lw=1.0, label=spec)
+        for k, (spec, tr) in enumerate(traces.items()):
+            crash = " (crashed ✗)" if tr["crashed"] else ""
+            ax.plot(tr["s_m"], scale * tr[key], lw=1.0, color=f"C{k}", label=f"{spec}{crash}")
+            if tr["crashed"]:  # where it left the road
+                ax.plot(tr["s_m"][-1], scale * tr[key][-1], "x", color=f"C{k}", ms=10, mew=2)
         if key == "n_m":
             ax.plot(road.s_m, road.width_left_m, "k:", lw=0.7)
             ax.plot(road.s_m, -road.width_right_m, "k:", lw=0.7)
@@ -100,3 +108,7 @@ def plot_compare(env: DescentEnv, optimum, traces: dict[str, dict], folder: Path
         ax.set_title(f"{road.name}: controllers against the optimum")
         paths.append(save_figure(fig, folder / name))
     return paths
+
+
+def _mean_or_none(values: list[float]) -> float | None:
+    return round(float(np.mean(values)), 1) if values else None

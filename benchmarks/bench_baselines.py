@@ -1,6 +1,6 @@
 """The README's RL results: trained agents against the OCP optimum.
 
-    python benchmarks/bench_baselines.py --train runs/   # train the agents first (2 cores: ~5 min each)
+    python benchmarks/bench_baselines.py --train --runs runs/   # train the missing agents first (~5 min each)
     python benchmarks/bench_baselines.py --runs runs/    # only evaluate existing runs
 
 Trains (with ``--train``) PPO on l218-like for 2 M steps with seeds 0-19, the same 20

@@ -19,6 +19,7 @@ import json
 import time
 from pathlib import Path
 
+import descent_env
 from descent_env.envelope.query import Envelope
 from descent_env.physics.params import RiderBike
 from descent_env.planning.qss import qss_profile
@@ -26,7 +27,7 @@ from descent_env.road.bundled import load_road
 from descent_env.road.files import road_from_file
 from ocp.min_time import OcpOptions, solve_min_time
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
+TRACKS = Path(descent_env.__file__).parent / "data" / "tracks"  # bundled (LGPL-3.0: see its LICENSES.md)
 
 
 def run(road, options: OcpOptions, env: Envelope) -> dict[str, object]:
@@ -84,7 +85,7 @@ def main() -> None:
                 "time_change_pct": round(100 * (a["time_s"] - b["time_s"]) / b["time_s"], 6),
                 "wall_ratio": round(a["total_wall_s"] / b["total_wall_s"], 3),
             }
-        bounds = SHARED / "tracks" / "mount_panorama_bounds_3d.csv"
+        bounds = TRACKS / "mount_panorama_bounds_3d.csv"
         if bounds.is_file():
             mp = road_from_file(bounds)
             out["mount_panorama_descent_2m"] = run(

@@ -15,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+import descent_env
 from descent_env.road.bundled import DATA_DIR
 from descent_env.road.files import road_from_file
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
+TRACKS = Path(descent_env.__file__).parent / "data" / "tracks"  # bundled (LGPL-3.0: see its LICENSES.md)
 TARGET_S = 1.0
 
 
@@ -37,7 +38,7 @@ def main() -> None:
     args = ap.parse_args()
     cases = {
         "arcalis (18 km OSM + SRTM3 CSV)": DATA_DIR / "arcalis_cg3_descent_osm_srtm3.csv",
-        "mount_panorama (6.25 km 3D bounds)": SHARED / "tracks" / "mount_panorama_bounds_3d.csv",
+        "mount_panorama (6.25 km 3D bounds)": TRACKS / "mount_panorama_bounds_3d.csv",
     }
     out = {}
     for label, path in cases.items():

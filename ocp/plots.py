@@ -33,6 +33,8 @@ def plot_solution(road: Road, sol: Solution, folder: str | Path, envelope: Envel
 
     fig, ax = plt.subplots(figsize=(10, 8), constrained_layout=True)
     left, right = road_edges(road)
+    near = (road.s_m >= sol.s_m[0] - 20.0) & (road.s_m <= sol.s_m[-1] + 20.0)  # the solved stretch
+    left, right = left[near], right[near]
     ax.plot(left[:, 0], left[:, 1], "k-", lw=0.7, label="road edges")
     ax.plot(right[:, 0], right[:, 1], "k-", lw=0.7)
     pts = np.column_stack([sol.x_m, sol.y_m])

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from descent_env.envelope.query import Envelope
+from descent_env.files import atomic_path, write_atomic
 from descent_env.physics.dynamics import s_dot
 from descent_env.physics.loads import Loads
 from descent_env.physics.params import RiderBike
@@ -175,17 +176,22 @@ class Solution:
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
-        """``path`` (.npz, arrays and metadata) and a JSON summary beside it."""
+        """``path`` (.npz, arrays and metadata) and a JSON summary beside it, each written
+        to a temporary and renamed into place (an interrupted save leaves the old files)."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix != ".npz":
+            raise ValueError(f"{path}: a Solution is saved as a .npz file")
         meta = {
             "road_name": self.road_name, "rider": asdict(self.rider), "status": self.status,
             "converged": self.converged, "iterations": self.iterations, "solve_wall_s": self.solve_wall_s,
             "build_wall_s": self.build_wall_s, "margin_mps2": self.margin_mps2,
             "segments": self.segments, "extra": self.extra,
         }  # fmt: skip
-        np.savez_compressed(path, meta=np.array(json.dumps(meta)), **{k: getattr(self, k) for k in _ARRAYS})
-        path.with_suffix(".json").write_text(json.dumps(self.summary(), indent=2))
+        with atomic_path(path) as tmp:
+            np.savez_compressed(
+                tmp, meta=np.array(json.dumps(meta)), **{k: getattr(self, k) for k in _ARRAYS}
+            )
+        write_atomic(path.with_suffix(".json"), json.dumps(self.summary(), indent=2))
         return path
 
     @staticmethod
@@ -203,8 +209,8 @@ class Solution:
 
     def to_csv(self, path: str | Path) -> Path:
         """One row per node, SI units in the header, for spreadsheets."""
-        path = Path(path)
         cols = ("s_m", "t_s", "n_m", "chi_rad", "v_mps", "ax_mps2", "ay_mps2", "usage", "x_m", "y_m", "z_m")
         table = np.column_stack([getattr(self, c) for c in cols])
-        np.savetxt(path, table, delimiter=",", header=",".join(cols), comments="", fmt="%.6f")
-        return path
+        with atomic_path(path) as tmp:
+            np.savetxt(tmp, table, delimiter=",", header=",".join(cols), comments="", fmt="%.6f")
+        return Path(path)

@@ -1,4 +1,4 @@
-"""Shared fixtures: the shared real-data folder, skipped with a reason when absent."""
+"""Shared fixtures: the shared real-data folder (skipped, saying why, when absent)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,11 @@ SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
-        pytest.skip(f"real data folder {SHARED_DATA} is absent")
+        pytest.skip(
+            f"{SHARED_DATA} is absent: TUM's smoothed Mount Panorama ribbon (GPL-3.0) cannot ship with the "
+            "package, so the comparisons with it and the check that the bundled files equal the shared "
+            "ones need that folder; every other real-data test reads the bundled copies"
+        )
     return SHARED_DATA
 
 

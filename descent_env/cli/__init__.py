@@ -78,15 +78,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum, frame) -> None:  # SIGTERM as an exception: files being written are cleaned up
+    raise SystemExit(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+    import threading
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return _run(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run(argv: list[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as e:  # --help, --version (0) and argparse's own errors (2), as a return value
         return int(e.code or 0) if not isinstance(e.code, str) else 2
     try:
         return int(args.func(args) or 0)
-    except (RoadDataError, ValueError, FileNotFoundError, IsADirectoryError, NotADirectoryError,
-            PermissionError, RuntimeError) as e:  # fmt: skip
+    except (RoadDataError, ValueError, FileNotFoundError, FileExistsError, IsADirectoryError,
+            NotADirectoryError, PermissionError, RuntimeError) as e:  # fmt: skip
         print(f"descent: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

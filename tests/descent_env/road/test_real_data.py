@@ -1,5 +1,7 @@
-"""Real roads and rides from ../shared/data: every file loads, and the figures agree with
-independent computations (haversine lengths, raw drops, the data's own documentation)."""
+"""Real roads and rides, bundled with the package (``descent_env/data``): every file loads,
+and the figures agree with independent computations (haversine lengths, raw drops, the
+data's own documentation). Only TUM's smoothed Mount Panorama ribbon (GPL-3.0: it cannot
+be bundled) is read from ../shared/data, and its two tests skip, saying so, without it."""
 
 from __future__ import annotations
 
@@ -8,11 +10,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import descent_env
 from descent_env.road.bundled import load_road
 from descent_env.road.compare import compare_roads
 from descent_env.road.files import read_csv_columns, read_tum_ribbon, road_from_file
 from descent_env.road.track import read_gpx
 
+DATA = Path(descent_env.__file__).parent / "data"
+#: where each of the shared data's files lies in the package (the rides beside their roads)
+BUNDLED_AS = {
+    "roads/arcalis_cg3_descent_osm_srtm3.csv": "roads/arcalis_cg3_descent_osm_srtm3.csv",
+    "roads/redebus_midline.kml": "roads/redebus_midline.kml",
+    "tracks/mount_panorama_bounds_3d.csv": "tracks/mount_panorama_bounds_3d.csv",
+    "tracks/Spa.csv": "tracks/Spa.csv",
+    "tracks/Nuerburgring.csv": "tracks/Nuerburgring.csv",
+    "tracks/lvms_centerline_banking.csv": "tracks/lvms_centerline_banking.csv",
+    "rides/redebus_repeated_runs.gpx": "roads/redebus_repeated_runs.gpx",
+    "rides/sa_calobra_ride.gpx": "roads/sa_calobra_ride.gpx",
+}
 FILES = [
     "roads/arcalis_cg3_descent_osm_srtm3.csv",
     "roads/redebus_midline.kml",
@@ -32,21 +47,27 @@ def _haversine_m(lat_deg: np.ndarray, lon_deg: np.ndarray) -> np.ndarray:
     return 2 * 6_371_008.8 * np.arcsin(np.sqrt(a))
 
 
-def test_every_shared_file_loads(shared_data: Path) -> None:
+def test_every_bundled_file_loads() -> None:
+    for name in BUNDLED_AS.values():
+        road = road_from_file(DATA / name)
+        assert road.length_m > 200, name
+        assert road.smoothing.max_plan_m < 10.0, name
+
+
+def test_the_bundled_files_are_the_shared_data(shared_data: Path) -> None:
+    """Bundled unchanged: every shared file is bundled (but the GPL reference), byte for byte."""
     present = sorted(
         str(p.relative_to(shared_data))
         for p in shared_data.glob("*/*")
         if p.suffix in (".csv", ".gpx", ".kml")
     )
     assert present == sorted(FILES), "update FILES when the shared data change"
-    for name in FILES:
-        road = road_from_file(shared_data / name)
-        assert road.length_m > 200, name
-        assert road.smoothing.max_plan_m < 10.0, name
+    for shared, bundled in BUNDLED_AS.items():
+        assert (shared_data / shared).read_bytes() == (DATA / bundled).read_bytes(), shared
 
 
-def test_arcalis_length_drop_and_no_dem_spike(shared_data: Path) -> None:
-    path = shared_data / "roads/arcalis_cg3_descent_osm_srtm3.csv"
+def test_arcalis_length_drop_and_no_dem_spike() -> None:
+    path = DATA / "roads/arcalis_cg3_descent_osm_srtm3.csv"
     cols = read_csv_columns(path)
     plan = _haversine_m(cols["lat_deg"], cols["lon_deg"])
     raw_3d = np.sqrt(plan**2 + np.diff(cols["z_srtm3_m"]) ** 2).sum()
@@ -65,8 +86,8 @@ def test_arcalis_length_drop_and_no_dem_spike(shared_data: Path) -> None:
     assert road.smoothing.rms_plan_m < 0.1  # OSM geometry kept; the elevation is what moves
 
 
-def test_sa_calobra_out_of_order_is_put_right(shared_data: Path) -> None:
-    raw = read_gpx(shared_data / "rides/sa_calobra_ride.gpx")
+def test_sa_calobra_out_of_order_is_put_right() -> None:
+    raw = read_gpx(DATA / "roads/sa_calobra_ride.gpx")
     assert (np.diff(raw.time_s) < 0).sum() == 1
     ordered = raw.in_time_order()
     assert (np.diff(ordered.time_s) >= 0).all()
@@ -79,17 +100,17 @@ def test_sa_calobra_out_of_order_is_put_right(shared_data: Path) -> None:
     assert any("out of time order" in n for n in road.notes)
 
 
-def test_redebus_course(shared_data: Path) -> None:
+def test_redebus_course() -> None:
     road = load_road("redebus")
     assert road.length_m == pytest.approx(220, abs=3)
     assert road.drop_m == pytest.approx(15, abs=2)  # ≈ 7 % over the 200 m course
     assert 8.0 < road.min_radius_m < 13.0  # two tight ~170° bends, ≈ 11 m
-    rides = read_gpx(shared_data / "rides/redebus_repeated_runs.gpx")
+    rides = read_gpx(DATA / "roads/redebus_repeated_runs.gpx")
     assert rides.n_points == 3743 and rides.has_time
 
 
-def test_mount_panorama_bounds(shared_data: Path) -> None:
-    road = road_from_file(shared_data / "tracks/mount_panorama_bounds_3d.csv")
+def test_mount_panorama_bounds() -> None:
+    road = road_from_file(DATA / "tracks/mount_panorama_bounds_3d.csv")
     assert road.closed
     assert road.length_m == pytest.approx(6250, rel=0.005)
     assert road.z_m.min() == pytest.approx(-8.6, abs=1.0)
@@ -109,7 +130,7 @@ def test_mount_panorama_against_tum_smoothed_ribbon(shared_data: Path) -> None:
     let it move off the bounds' midpoint (up to 2.4 m, see ``offset``), so in corners the
     two lines, and their curvatures, are not the same line.
     """
-    ours = road_from_file(shared_data / "tracks/mount_panorama_bounds_3d.csv")
+    ours = road_from_file(DATA / "tracks/mount_panorama_bounds_3d.csv")
     tum = read_tum_ribbon(shared_data / "reference/mount_panorama_3d_smoothed_tum.csv")
     d = compare_roads(ours, tum)
     assert abs(d["length_diff_m"]) < 1.0
@@ -129,8 +150,8 @@ def test_tum_angles_match_their_own_rates(shared_data: Path) -> None:
         np.testing.assert_allclose(getattr(tum, f"omega_{ax}"), cols[f"omega_{ax}_radpm"], atol=2e-6)
 
 
-def test_lvms_banking_raises_the_outside(shared_data: Path) -> None:
-    road = road_from_file(shared_data / "tracks/lvms_centerline_banking.csv")
+def test_lvms_banking_raises_the_outside() -> None:
+    road = road_from_file(DATA / "tracks/lvms_centerline_banking.csv")
     turn = np.abs(road.omega_z) > 0.003
     assert (np.sign(road.bank_rad[turn]) == -np.sign(road.omega_z[turn])).all()
     assert np.rad2deg(road.bank_rad.min()) == pytest.approx(-20, abs=0.5)
@@ -138,8 +159,8 @@ def test_lvms_banking_raises_the_outside(shared_data: Path) -> None:
 
 
 @pytest.mark.parametrize(("name", "km"), [("Spa.csv", 7.00), ("Nuerburgring.csv", 5.14)])
-def test_circuits(shared_data: Path, name: str, km: float) -> None:
-    road = road_from_file(shared_data / "tracks" / name)
+def test_circuits(name: str, km: float) -> None:
+    road = road_from_file(DATA / "tracks" / name)
     assert road.closed
     assert road.length_m / 1000 == pytest.approx(km, rel=0.005)
     assert road.heading_rad[-1] - road.heading_rad[0] == pytest.approx(
