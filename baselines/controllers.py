@@ -158,14 +158,45 @@ def make_controller(spec: str, env: DescentEnv):
         if arg and not Path(arg).is_file():
             raise FileNotFoundError(f"{arg}: no such solution file (controller {spec!r})")
         closed = kind == "ocp"
-        sol = (
-            Solution.load(arg)
-            if arg
-            else solve_for_env(env, margins=REPLAY_MARGINS if closed else (0.0, 0.0))
-        )
+        if arg:
+            sol = Solution.load(arg)
+            # a plan of the road, or of the map the env shows (a GPS survey of it)
+            if (
+                sol.road_name not in (env.road.name, env.map_road.name)
+                or sol.s_m[-1] > env.road.length_m + 1e-6
+            ):
+                raise ValueError(
+                    f"{arg}: a solution for road {sol.road_name!r} ({sol.s_m[-1]:.0f} m), not for "
+                    f"{env.road.name!r} ({env.road.length_m:.0f} m) (controller {spec!r})"
+                )
+            if not sol.converged:
+                raise ValueError(f"{arg}: not an optimum ({sol.status}); replay only a converged solution")
+        else:
+            sol = solve_for_env(env, margins=REPLAY_MARGINS if closed else (0.0, 0.0))
         return Replay(env, sol, open_loop=not closed)
     if kind == "ocp-resolve" and not arg:
         return Resolve(env)
     if kind == "sb3" and arg:
         return Policy(env, arg)
     raise ValueError(f"unknown controller {spec!r}; use {SPEC_HELP}")
+
+
+def policy_source(spec: str):
+    """The benchmark's resolver (entry point ``descent.policies``): a controller spec, or
+    an SB3 run folder or ``.zip`` given bare, as a :class:`descent_env.bench.PolicySource`;
+    None for a string that is neither (e.g. ``module:function``)."""
+    from descent_env.bench.evaluate import PolicySource
+
+    kind, _, arg = spec.partition(":")
+    if kind not in ("heuristic", "line", "ocp", "ocp-open", "ocp-resolve", "sb3"):
+        path = Path(spec)
+        if not (path.is_dir() or path.suffix == ".zip"):
+            return None
+        spec, kind, arg = f"sb3:{spec}", "sb3", spec
+    check_spec(spec)
+    env_kwargs = {}
+    if kind == "sb3":
+        from baselines.train import observation_kwargs
+
+        env_kwargs = observation_kwargs(arg)
+    return PolicySource(lambda env: make_controller(spec, env), env_kwargs)

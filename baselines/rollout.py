@@ -28,9 +28,12 @@ def rollout(env: DescentEnv, controller, episodes: int = 1, seed: int = 0, trace
             total += reward
             steps += 1
             clipped += info["clipped"]
-            a = info["applied_mps2"]
             s.append(info["s_m"]), n.append(info["n_m"]), v.append(info["v_mps"])
-            ax.append(a[0]), ay.append(a[1]), usage.append(info["usage"])
+            (
+                ax.append(info["applied_ax_mps2"]),
+                ay.append(info["applied_ay_mps2"]),
+                usage.append(info["usage"]),
+            )
             if terminated or truncated:
                 break
         ds = np.diff(s)

@@ -11,6 +11,7 @@ road's returns over training),
 
 from __future__ import annotations
 
+import inspect
 import json
 import shutil
 import tempfile
@@ -254,7 +255,14 @@ class Agent:
 
 
 def load_agent(path: str | Path) -> Agent:
-    """A model saved by :func:`train`: its folder, or the ``.zip`` inside it."""
+    """A model saved by :func:`train`: its folder, or a ``.zip`` in it (or in its ``best``,
+    ``checkpoints``, ``selected``).
+
+    Safe to use on a downloaded run: nothing in it is unpickled. SB3's own ``load`` would
+    ``cloudpickle.loads`` the objects serialised in the zip's ``data`` (spaces, schedules,
+    the policy class), which runs any code a crafted file holds. Here the model is built
+    anew from the run's ``meta.json`` (plain JSON, checked) and only its weights are read,
+    with ``torch.load(weights_only=True)`` (SB3's ``set_parameters``)."""
     path = Path(path)
     if path.is_dir():
         zip_path = next(
@@ -265,16 +273,92 @@ def load_agent(path: str | Path) -> Agent:
     if not zip_path.is_file():
         raise FileNotFoundError(f"{zip_path}: no such model file")
     meta_path = _meta_path(path)
-    meta = json.loads(meta_path.read_text())
+    meta = _checked_meta(run_meta(path), meta_path)
+    _check_weights_zip(zip_path)
+    model = _model_from_meta(meta)
+    try:
+        model.set_parameters(str(zip_path), exact_match=True, device="cpu")
+    except (RuntimeError, KeyError, ValueError) as e:
+        raise ValueError(f"{zip_path}: its weights do not fit the network of {meta_path} ({e})") from None
+    return Agent(model, meta, zip_path)
+
+
+def _checked_meta(meta: dict[str, Any], where: Path) -> dict[str, Any]:
+    """The fields of a run's meta.json the loader relies on, each checked."""
+    from baselines.hyperparams import ALGOS
+
     if meta.get("hyperparams_version") != VERSION:
         raise ValueError(
-            f"{meta_path}: trained with hyperparameter version {meta.get('hyperparams_version')}, "
+            f"{where}: trained with hyperparameter version {meta.get('hyperparams_version')!r}, "
             f"this code is version {VERSION}"
         )
-    model = _algo_class(meta["algo"]).load(zip_path, device="cpu")
-    if int(model.observation_space.shape[0]) != meta["observation_dim"]:
-        raise ValueError(f"{zip_path}: observation size differs from {meta_path}")
-    return Agent(model, meta, zip_path)
+    if meta.get("algo") not in ALGOS:
+        raise ValueError(f"{where}: algo {meta.get('algo')!r} is none of {', '.join(sorted(ALGOS))}")
+    dim = meta.get("observation_dim")
+    if not (isinstance(dim, int) and 0 < dim < 100_000):
+        raise ValueError(f"{where}: observation_dim must be a positive integer, got {dim!r}")
+    for key in ("sb3_kwargs", "env_kwargs"):
+        if not isinstance(meta.get(key), dict):
+            raise ValueError(f"{where}: {key} must be an object, got {type(meta.get(key)).__name__}")
+    policy = meta["sb3_kwargs"].get("policy_kwargs", {})
+    if not isinstance(policy, dict):  # (plain JSON values only: nothing a string can make run)
+        raise ValueError(f"{where}: policy_kwargs must be an object, got {policy!r}")
+    return meta
+
+
+def _check_weights_zip(zip_path: Path) -> None:
+    """A zip with the policy's weights in it (a clear error for anything else)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(zip_path) as z:
+            names = set(z.namelist())
+    except (zipfile.BadZipFile, OSError) as e:
+        raise ValueError(f"{zip_path}: not a model file ({e})") from None
+    if "policy.pth" not in names:
+        raise ValueError(f"{zip_path}: no policy.pth inside: not a Stable-Baselines3 model")
+
+
+def _model_from_meta(meta: dict[str, Any]):
+    """The run's algorithm and network, built from its meta (weights still random)."""
+    kwargs = dict(meta["sb3_kwargs"])
+    policy = dict(kwargs.pop("policy_kwargs", {}))
+    if "net_arch" in policy:
+        arch = policy["net_arch"]
+        policy["net_arch"] = {k: list(v) for k, v in arch.items()} if isinstance(arch, dict) else list(arch)
+    for k in ("learning_rate", "clip_range"):
+        if k in kwargs:
+            kwargs[k] = schedule(kwargs[k], k)
+    if "buffer_size" in kwargs:  # off-policy: no replay buffer is needed to act
+        kwargs["buffer_size"] = 1
+    algo = _algo_class(meta["algo"])
+    known = set(inspect.signature(algo.__init__).parameters)
+    unknown = set(kwargs) - known
+    if unknown:
+        raise ValueError(f"meta.json: sb3_kwargs {sorted(unknown)} are not arguments of {meta['algo']}")
+    return algo(
+        "MlpPolicy", _spaces_env(meta["observation_dim"]), device="cpu", policy_kwargs=policy, **kwargs
+    )
+
+
+def _spaces_env(observation_dim: int):
+    """A one-env VecEnv with the env's spaces, never stepped: what SB3 needs to build a model."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from descent_env.env import OBS_BOUND
+
+    class Env(gym.Env):
+        observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (observation_dim,), np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+        def reset(self, *, seed=None, options=None):  # pragma: no cover - never called
+            raise RuntimeError("a model's placeholder env is not stepped")
+
+        def step(self, action):  # pragma: no cover - never called
+            raise RuntimeError("a model's placeholder env is not stepped")
+
+    return DummyVecEnv([Env])
 
 
 def _meta_path(path: Path) -> Path:

@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     grid.add_argument(
         "--spacing-m",
         type=number(0, 50, low_open=True),
-        help="grid spacing (default 2 m; at most half the smallest radius)",
+        help="grid spacing (default 2 m; at most 30° of the tightest bend a step)",
     )
     p.add_argument("--preset", default="thesis", choices=sorted(PRESETS), help="the rider and bike")
     p.add_argument("--mu", type=number(0.2, 1.4), help="tyre-road friction (default: the preset's)")

@@ -15,6 +15,7 @@ carries the solver's status; it is never presented as optimal.
 from __future__ import annotations
 
 import hashlib
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -25,6 +26,7 @@ import numpy as np
 
 from descent_env.envelope.query import Envelope
 from descent_env.physics import dynamics as dyn
+from descent_env.physics.loads import Loads
 from descent_env.physics.params import GRAVITY_MPS2, RiderBike
 from descent_env.planning.qss import QssProfile, qss_profile
 from descent_env.road.ribbon import Road
@@ -33,6 +35,9 @@ from ocp.solution import Solution
 V_SCALE = 10.0
 A_SCALE = GRAVITY_MPS2
 CHI_MAX_RAD = 1.2
+MAX_NODES = 200_000  # about 5 GB of IPOPT's memory; arcalis at 1 m needs 18,400 nodes
+MIN_SPACING_M = 0.05
+MAX_TURN_PER_STEP_RAD = math.pi / 6  # the tightest bend's turn per grid step
 
 
 @dataclass(frozen=True)
@@ -98,6 +103,42 @@ class OcpOptions:
     window_m: float | None = 1000.0  # longer courses are solved in overlapping windows (see docstring)
     window_overlap_m: float = 300.0
 
+    def __post_init__(self) -> None:
+        def bad(name: str, why: str) -> ValueError:
+            return ValueError(f"OcpOptions.{name}: {why}, got {getattr(self, name)!r}")
+
+        def number(name: str, low: float, high: float, optional: bool = True, low_open: bool = False) -> None:
+            v = getattr(self, name)
+            if v is None and optional:
+                return
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise bad(name, "must be a finite number")
+            if v < low or v > high or (low_open and v == low):
+                raise bad(name, f"must lie in {'(' if low_open else '['}{low:g}, {high:g}]")
+
+        if self.nodes is not None and (isinstance(self.nodes, bool) or not isinstance(self.nodes, int)):
+            raise bad("nodes", "must be an integer")
+        number("nodes", 3, MAX_NODES)
+        number("spacing_m", MIN_SPACING_M, 50.0)
+        for name in ("s_start_m", "s_end_m", "n0_m", "n_end_m"):
+            number(name, -1e7, 1e7)
+        number("v_min_mps", 0.0, 10.0, optional=False, low_open=True)
+        number("v_max_mps", self.v_min_mps, 100.0, optional=False, low_open=True)
+        if isinstance(self.v0_mps, int | float) and self.v0_mps < self.v_min_mps:  # (NaN falls through)
+            raise bad("v0_mps", f"must be at least v_min_mps = {self.v_min_mps:g} m/s: the spatial OCP "
+                      "integrates dt/ds = 1/ṡ and cannot start at rest")  # fmt: skip
+        number("v0_mps", self.v_min_mps, self.v_max_mps)
+        number("v_end_mps", self.v_min_mps, self.v_max_mps)
+        number("chi0_rad", -CHI_MAX_RAD, CHI_MAX_RAD)
+        number("gg_margin_mps2", 0.0, 10.0, optional=False)
+        number("lateral_margin_m", 0.0, 10.0, optional=False)
+        number("max_iter", 1, 100_000, optional=False)
+        number("tol", 0.0, 1.0, optional=False, low_open=True)
+        number("control_rate_weight", 0.0, 1.0, optional=False)
+        number("corner_rounding_deg", 0.0, 10.0, optional=False)
+        number("window_m", 0.0, 1e6, low_open=True)
+        number("window_overlap_m", 0.0, 1e6, optional=False, low_open=True)
+
 
 def node_grid(road: Road, options: OcpOptions) -> np.ndarray:
     """The OCP's nodes: ``grid_s_m`` as given, else uniform by ``nodes`` or ``spacing_m``."""
@@ -131,7 +172,7 @@ def node_grid(road: Road, options: OcpOptions) -> np.ndarray:
     return np.linspace(a, b, n)
 
 
-def check_problem(road: Road, s: np.ndarray, options: OcpOptions) -> None:
+def check_problem(road: Road, s: np.ndarray, options: OcpOptions, envelope: Envelope | None = None) -> None:
     """Clear errors before IPOPT starts: margins, start state, grid against curvature."""
     wl = road.interp(s, "width_left_m") - options.lateral_margin_m
     wr = road.interp(s, "width_right_m") - options.lateral_margin_m
@@ -142,8 +183,6 @@ def check_problem(road: Road, s: np.ndarray, options: OcpOptions) -> None:
             f"OCP: the road ({width:.2f} m wide at s = {s[i]:.1f} m) is narrower than the "
             f"lateral margins (2 x {options.lateral_margin_m} m)"
         )
-    if options.v0_mps is not None and not (options.v0_mps > 0):
-        raise ValueError(f"OCP: v0_mps must be > 0, got {options.v0_mps}")
     if options.n0_m is not None and not (-wr[0] - 1e-6 <= options.n0_m <= wl[0] + 1e-6):
         raise ValueError(f"OCP: n0_m = {options.n0_m} lies off the usable road [{-wr[0]:.2f}, {wl[0]:.2f}] m")
     if options.n_end_m is not None and not (-wr[-1] - 1e-6 <= options.n_end_m <= wl[-1] + 1e-6):
@@ -154,16 +193,22 @@ def check_problem(road: Road, s: np.ndarray, options: OcpOptions) -> None:
         raise ValueError(
             f"OCP: v_end_mps = {options.v_end_mps} lies outside [{options.v_min_mps}, {options.v_max_mps}]"
         )
-    if options.gg_margin_mps2 < 0 or options.lateral_margin_m < 0:
-        raise ValueError("OCP: margins must be >= 0")
-    # a grid step must resolve the tightest bend: at most half its radius (< 30° a step)
-    mid = 0.5 * (s[1:] + s[:-1])
-    k = np.abs(road.interp(mid, "omega_z")).max()
+    if envelope is not None:  # the margin must leave some envelope: its room on a level road
+        room = envelope.margin_room_mps2(Loads(v_mps=10.0))
+        if options.gg_margin_mps2 >= room:
+            raise ValueError(
+                f"OCP: gg_margin_mps2 {options.gg_margin_mps2:g} leaves nothing of the envelope, whose "
+                f"smallest radius is {room:.2f} m/s² on a level road"
+            )
+    # a grid step must resolve the tightest bend: at most 30° of it (h κ ≤ π/6), the bends
+    # found on the road's own grid (a coarse OCP grid could step over them)
+    inside = road.s_m[(road.s_m >= s[0]) & (road.s_m <= s[-1])]
+    k = np.abs(road.interp(np.concatenate([inside, 0.5 * (s[1:] + s[:-1])]), "omega_z")).max()
     h = float(np.diff(s).max())
-    if k > 0 and h > 0.5 / k:
+    if k > 0 and h * k > MAX_TURN_PER_STEP_RAD:
         raise ValueError(
             f"OCP: grid spacing {h:.2f} m is too coarse for the smallest radius {1 / k:.1f} m "
-            f"(at most {0.5 / k:.2f} m)"
+            f"(at most {MAX_TURN_PER_STEP_RAD / k:.2f} m: 30° of it a step)"
         )
 
 
@@ -181,7 +226,7 @@ def solve_min_time(
     exact = (envelope or Envelope.for_rider(rider)).with_rider(rider)
     env = exact.rounded(options.corner_rounding_deg)
     s = node_grid(road, options)
-    check_problem(road, s, options)
+    check_problem(road, s, options, exact)
     if options.window_m is not None and s[-1] - s[0] > 4 * options.window_m:
         return _solve_in_windows(road, rider, options, exact, s, warm_start, progress)
     t_start = time.perf_counter()
@@ -317,7 +362,14 @@ def _build_nlp(env: Envelope, n_nodes: int, margin_mps2: float, rate_weight: flo
     def trapezoid(f):  # rows of f (k, nodes) integrated over each interval: (k, nodes − 1)
         return 0.5 * ca.repmat(h, f.shape[0], 1) * (f[:, :-1] + f[:, 1:])
 
-    defects = states[0:3, 1:] - states[0:3, :-1] - trapezoid(rates[0:3, :])
+    # n and χ by the trapezoidal rule; the speed as v² (d(v²)/ds = 2 v dv/ds = 2 a_x ρ / cos χ
+    # has no 1/v: near v = 0 the rule on dv/ds = a_x / ṡ would let v jump, 0.1 → 40 m/s in 2 m)
+    v_scaled = states[2, :]
+    energy_rate = 2 * v_scaled * rates[2, :]  # d(v²)/ds in (V_SCALE)² per metre
+    defects = ca.vertcat(
+        states[0:2, 1:] - states[0:2, :-1] - trapezoid(rates[0:2, :]),
+        v_scaled[:, 1:] ** 2 - v_scaled[:, :-1] ** 2 - trapezoid(energy_rate),
+    )
     total_time = ca.sum2(trapezoid(rates[3, :]))
     accel = states[3:5, :] * A_SCALE
     rate = ca.sumsqr(accel[:, 1:] - accel[:, :-1])
@@ -327,7 +379,7 @@ def _build_nlp(env: Envelope, n_nodes: int, margin_mps2: float, rate_weight: flo
         {
             "x": x,
             "f": total_time + rate_weight * rate,
-            "g": ca.vertcat(ca.vec(defects.T), ca.vec(g_gg.T)),  # defects of n, χ, v; then shape, power
+            "g": ca.vertcat(ca.vec(defects.T), ca.vec(g_gg.T)),  # defects of n, χ, v²; then shape, power
             **({"p": p} if sym is ca.SX else {}),
         },
         {

@@ -4,6 +4,7 @@ save/load (.npz + JSON summary) and CSV for coaches."""
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from descent_env.physics.loads import Loads
 from descent_env.physics.params import RiderBike
 from descent_env.road.ribbon import Road
 
+USAGE_TOLERANCE = 1e-3  # IPOPT's constraint tolerance on the gauge, with room for the node loads' rounding
 _ARRAYS = ("s_m", "n_m", "chi_rad", "v_mps", "ax_mps2", "ay_mps2", "t_s", "x_m", "y_m", "z_m", "usage")
 ACCEL_THRESHOLD_MPS2 = 0.1  # thesis: braking / accelerating when |a_x| > 0.1 m/s²
 
@@ -97,6 +99,10 @@ class Solution:
         world = road.world(s_m, n_m)
         loads = Loads.at(road, s_m, n_m, chi_rad, v_mps)
         usage = envelope.usage(ax_mps2, ay_mps2, loads, margin_mps2)
+        worst = int(np.argmax(np.where(np.isfinite(usage), usage, np.inf)))
+        if converged and not usage[worst] <= 1.0 + USAGE_TOLERANCE:  # also NaN: a result outside physics
+            converged = False
+            status = f"{status}, but the envelope usage is {usage[worst]:.4g} > 1 at s = {s_m[worst]:.1f} m"
         segs = tuple((g.name, g.s_start_m, g.s_end_m) for g in road.segments)
         extra = {k: v for k, v in (("objective_s", objective_s), ("qss_time_s", qss_time_s)) if v is not None}
         extra["corners"] = corner_speeds(s_m, oz, v_mps)
@@ -201,11 +207,11 @@ class Solution:
             with np.load(path, allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"]))
                 arrays = {k: data[k] for k in _ARRAYS}
-        except (OSError, KeyError, ValueError) as e:
+            meta["rider"] = RiderBike(**meta["rider"])
+            meta["segments"] = tuple(tuple(g) for g in meta["segments"])
+            return Solution(**meta, **arrays)
+        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as e:
             raise ValueError(f"{path}: not a descent Solution file ({e})") from None
-        meta["rider"] = RiderBike(**meta["rider"])
-        meta["segments"] = tuple(tuple(g) for g in meta["segments"])
-        return Solution(**meta, **arrays)
 
     def to_csv(self, path: str | Path) -> Path:
         """One row per node, SI units in the header, for spreadsheets."""

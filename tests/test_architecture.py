@@ -24,6 +24,18 @@ ALLOWED = {
     "planning": {"physics", "road", "envelope", "errors"},
     "env": {"physics", "road", "envelope", "planning", "figures", "errors", "files"},
     "controllers": {"physics", "road", "envelope", "planning", "env", "errors"},
+    "bench": {
+        "physics",
+        "road",
+        "envelope",
+        "planning",
+        "env",
+        "controllers",
+        "figures",
+        "errors",
+        "files",
+        "paths",
+    },  # fmt: skip
     "rides": {"physics", "road", "errors", "files"},
     "cli": {
         "physics",
@@ -33,6 +45,7 @@ ALLOWED = {
         "env",
         "controllers",
         "rides",
+        "bench",
         "figures",
         "errors",
         "paths",

@@ -104,7 +104,7 @@ def _run(argv: list[str] | None) -> int:
     try:
         return int(args.func(args) or 0)
     except (RoadDataError, ValueError, FileNotFoundError, FileExistsError, IsADirectoryError,
-            NotADirectoryError, PermissionError, RuntimeError) as e:  # fmt: skip
+            NotADirectoryError, PermissionError, RuntimeError, argparse.ArgumentTypeError) as e:  # fmt: skip
         print(f"descent: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

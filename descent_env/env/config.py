@@ -4,10 +4,15 @@ its observation and planners."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
+import numpy as np
+
+from descent_env.errors import check_number, check_range_pair
 from descent_env.physics.params import RiderBike, preset
 
+_PAIRS = ("_range", "_range_kg", "_range_m2", "_range_w", "_radius_m", "_width_m", "_grade", "_straight_m",
+          "_angle_deg")  # fmt: skip
 OBS_BOUND = 10.0
 LINE_INSET_M = 0.5  # the line preview's line keeps this (plus lateral_margin_m) inside each edge
 LINE_MARGIN_MPS2 = 0.3  # the line controller's g-g margin on top of gg_margin_mps2
@@ -34,6 +39,9 @@ class EnvConfig:
     lateral_margin_m: float = 0.0
     stall_mps: float = 1.0
     slow_reference_mps: float = 2.0  # ending early costs the time still to go at this speed
+    # × that penalty: below 1 it survives reward normalisation + clipping (a lump of −900
+    # clipped to −10 no longer says how far short the rider ended); 0 drops it
+    crash_penalty_scale: float = 1.0
     max_steps: int | None = None  # default: 4 × the road's steps
     # domain randomisation per episode: (low, high) ranges, None keeps the rider's value
     mu_range: tuple[float, float] | None = None
@@ -66,6 +74,65 @@ class EnvConfig:
     # observation 1 is χ / this: π/2 maps the crash limit to about ±1, but the heading errors
     # that matter on a 3 m road (1-3°) then read ±0.01-0.03; 0.1 rad reads them ±0.2-0.5
     heading_scale_rad: float = math.pi / 2
+
+    def __post_init__(self) -> None:
+        def num(name: str, low: float, high: float, **kw) -> None:
+            check_number(f"EnvConfig.{name}", getattr(self, name), low, high, **kw)
+
+        def pair(name: str, low: float, high: float) -> None:
+            check_range_pair(f"EnvConfig.{name}", getattr(self, name), low, high)
+
+        for name in ("preview_m", "road_pool", *(f.name for f in fields(self) if f.name.endswith(_PAIRS))):
+            value = getattr(self, name)
+            if isinstance(value, list | np.ndarray):  # from JSON or numpy: the tuple it stands for
+                object.__setattr__(
+                    self, name, tuple(value.tolist() if isinstance(value, np.ndarray) else value)
+                )
+        if not isinstance(self.road, str) or not self.road:
+            raise ValueError(f"EnvConfig.road: must be a road's name or file, got {self.road!r}")
+        if not isinstance(self.rider, RiderBike):
+            raise ValueError(f"EnvConfig.rider: must be a RiderBike (or a preset's name), got {self.rider!r}")
+        num("ds_m", 0.0, 50.0, low_open=True)
+        num("substeps", 1, 100, integer=True)
+        num("v0_mps", 0.0, 60.0, low_open=True)
+        num("n0_m", -50.0, 50.0)
+        if not isinstance(self.preview_m, tuple) or not self.preview_m:
+            raise ValueError(
+                f"EnvConfig.preview_m: must be a non-empty tuple of distances, got {self.preview_m!r}"
+            )
+        for d in self.preview_m:
+            check_number("EnvConfig.preview_m", d, 0.0, 10_000.0)
+        num("ax_scale_mps2", 0.0, 100.0, low_open=True)
+        num("ay_scale_mps2", 0.0, 100.0, low_open=True)
+        num("gg_margin_mps2", 0.0, 10.0)
+        num("lateral_margin_m", 0.0, 10.0)
+        num("stall_mps", 0.0, 10.0)
+        if not self.v0_mps > self.stall_mps:
+            raise ValueError(f"EnvConfig.v0_mps: must exceed stall_mps ({self.stall_mps}), got {self.v0_mps}")
+        num("slow_reference_mps", 0.1, 100.0)  # a crash costs the time to go at this speed: > 0
+        num("crash_penalty_scale", 0.0, 100.0)
+        num("max_steps", 1, 10**8, integer=True, optional=True)
+        pair("mu_range", 0.2, 1.4)  # the g-g table's μ range
+        pair("mass_range_kg", 20.0, 500.0)
+        pair("cda_range_m2", 0.01, 5.0)
+        pair("power_range_w", 0.0, 5000.0)
+        num("preview_noise", 0.0, 10.0)
+        num("procedural_length_m", 50.0, 100_000.0)
+        pair("procedural_radius_m", 2.0, 10_000.0)
+        pair("procedural_width_m", 1.0, 50.0)
+        pair("procedural_grade", -0.3, 0.3)
+        pair("procedural_straight_m", 0.0, 10_000.0)
+        pair("procedural_angle_deg", 1.0, 360.0)
+        num("procedural_pool", 0, 100_000, integer=True)
+        if not isinstance(self.road_pool, tuple) or not all(isinstance(r, str) and r for r in self.road_pool):
+            raise ValueError(f"EnvConfig.road_pool: must be a tuple of road names, got {self.road_pool!r}")
+        num("survey_noise_m", 0.0, 50.0)
+        num("survey_seed", 0, 2**63 - 1, integer=True)
+        num("residual_line_scale", 0.0, 10.0)
+        num("heading_scale_rad", 0.0, math.pi, low_open=True)
+        for name in ("random_start", "procedural", "speed_preview", "line_preview"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"EnvConfig.{name}: must be True or False, got {getattr(self, name)!r}")
 
 
 def preview_channels(cfg: EnvConfig) -> int:

@@ -135,6 +135,9 @@ def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np
     out["requested_mps2"], out["applied_mps2"] = f[:, 1:3], f[:, 3:5]
     for name in ("reward", "usage", "reward_time", "reward_penalty"):
         out[name] = col[name]
+    if cfg.crash_penalty_scale != 1.0:  # the penalty scaled, the time term as it is
+        out["reward_penalty"] = cfg.crash_penalty_scale * col["reward_penalty"]
+        out["reward"] = col["reward_time"] + out["reward_penalty"]
     for name in ("clipped", "finished", "crashed", "stalled"):
         out[name] = col[name] > 0.5
     return out
@@ -170,3 +173,41 @@ def observe(road: Road, envelope: Envelope, cfg: EnvConfig, preview: np.ndarray,
 
 _NO_NOISE = np.zeros((0, 0))
 _NO_EXTRA = np.zeros((0, 2))
+
+
+#: The env's info keys, the same at reset and at every step, each a number (or a bool):
+#: what clients that stack infos (TorchRL, gymnasium's vector envs) need.
+INFO_KEYS = ("s_m", "n_m", "chi_rad", "v_mps", "t_s", "finished", "crashed", "stalled", "clipped", "usage",
+             "requested_ax_mps2", "requested_ay_mps2", "applied_ax_mps2", "applied_ay_mps2", "reward_time",
+             "reward_penalty", "rider_mu", "rider_mass_kg", "rider_cda_m2", "rider_max_power_w")  # fmt: skip
+_RIDER_INFO = ("mu", "mass_kg", "cda_m2", "max_power_w")
+
+
+def info_arrays(
+    s: np.ndarray,
+    y: np.ndarray,
+    out: dict[str, np.ndarray] | None,
+    riders: dict,
+    live: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """The info of N riders as arrays (N,) by :data:`INFO_KEYS`: the state (s, y), the
+    step's outcome ``out`` (of :func:`advance`; None at reset: zeros, False), and the
+    riders' parameters (``riders``: mu, mass_kg, cda_m2, max_power_w). Riders not ``live``
+    (reset this step) read as at reset."""
+    n = len(s)
+    live = np.ones(n, dtype=bool) if live is None else live
+    info = {"s_m": s.copy(), "n_m": y[:, 0].copy(), "chi_rad": y[:, 1].copy(), "v_mps": y[:, 2].copy(),
+            "t_s": y[:, 3].copy()}  # fmt: skip
+    step = {k: np.zeros(n, dtype=bool) for k in ("finished", "crashed", "stalled", "clipped")}
+    step.update({k: np.zeros(n) for k in ("usage", "reward_time", "reward_penalty")})
+    step.update({f"{w}_{a}_mps2": np.zeros(n) for w in ("requested", "applied") for a in ("ax", "ay")})
+    if out is not None:
+        fields = {k: out[k] for k in step if k in out}
+        for w in ("requested", "applied"):
+            fields[f"{w}_ax_mps2"], fields[f"{w}_ay_mps2"] = out[f"{w}_mps2"][:, 0], out[f"{w}_mps2"][:, 1]
+        step = {k: np.where(live, fields[k], step[k]) for k in step}
+    info.update(step)
+    info.update(
+        {f"rider_{k}": np.broadcast_to(np.asarray(riders[k], dtype=float), (n,)).copy() for k in _RIDER_INFO}
+    )
+    return {k: info[k] for k in INFO_KEYS}

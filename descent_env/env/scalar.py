@@ -10,8 +10,9 @@ import numpy as np
 
 from descent_env.env import episodes
 from descent_env.env.config import OBS_BOUND, EnvConfig, preview_channels, step_cap
-from descent_env.env.core import _extras, _with_base, advance, line_plan, observe
+from descent_env.env.core import _extras, _with_base, advance, info_arrays, line_plan, observe, qss_speed
 from descent_env.envelope.query import Envelope
+from descent_env.physics.loads import Loads
 from descent_env.physics.params import preset
 from descent_env.road.bundled import load_road
 from descent_env.road.ribbon import Road
@@ -62,7 +63,9 @@ class DescentEnv(gym.Env):
     ## Rewards
     −Δt (s) per step, so an episode's return is minus its time. Ending early never pays:
     a crash or a stall adds −(distance still to go) / ``slow_reference_mps`` (2 m/s, far
-    slower than any finish).
+    slower than any finish), times ``crash_penalty_scale`` (default 1; e.g. 0.01 keeps a
+    crash's size through ``NormalizeReward`` and a ±10 clip, docs/BENCHMARK.md).
+    ``info["reward_time"]`` and ``info["reward_penalty"]`` hold the two parts.
 
     ``procedural=True`` draws a new random descent (``procedural_road``) every episode from
     the env's seeded generator (the id ``descent_env/Descent-procedural-v0``);
@@ -86,7 +89,16 @@ class DescentEnv(gym.Env):
     Terminated: the finish line (s = L), a crash (the rider leaves the road, less the
     lateral margin, or turns backwards, |χ| ≥ 85°), a stall (v falls below ``stall_mps``
     within the step: the rider stops there, the state as the step began).
-    Truncated: the step cap only (default 4 × L / Δs).
+    Truncated: the step cap only (default 4 × L / Δs). A step after either, before
+    ``reset()``, raises ``gymnasium.error.ResetNeeded``.
+
+    ## Info
+    The same flat keys at reset and every step, each a float or a bool
+    (:data:`~descent_env.env.core.INFO_KEYS`): the state ``s_m, n_m, chi_rad, v_mps, t_s``;
+    how the step ended ``finished, crashed, stalled``; the envelope ``clipped, usage``;
+    the request and what the envelope applied, ``requested_ax_mps2`` ... ``applied_ay_mps2``;
+    the reward's parts; the episode's rider ``rider_mu, rider_mass_kg, rider_cda_m2,
+    rider_max_power_w``. No key is named ``reward``.
 
     ## Arguments
     ``gym.make("descent_env/Descent-v0", road=..., rider=..., ...)`` with the fields of
@@ -95,6 +107,9 @@ class DescentEnv(gym.Env):
     ## Rendering
     ``render_mode="rgb_array"``: ``render()`` returns a 640x480 RGB plan view (road edges,
     the rider and its trail, speed and time); ``"human"`` draws it in a matplotlib window.
+    A frame per step: the instance's ``metadata["render_fps"]`` is set to the steps per
+    second of a ride at the road's quasi-steady centerline speed, L / (Δs T_qss), so that
+    a video (``RecordVideo``) plays about as long as the ride.
 
     ## Version History
     v0: first release (centerline kinematics); since 0.2 the exact kinematics of a point on
@@ -114,8 +129,6 @@ class DescentEnv(gym.Env):
         self._trail: list[np.ndarray] = []
         if isinstance(kwargs.get("rider"), str):
             kwargs["rider"] = preset(kwargs["rider"])
-        if "preview_m" in kwargs:
-            kwargs["preview_m"] = tuple(float(d) for d in kwargs["preview_m"])
         self.config = cfg = replace(EnvConfig(), **kwargs)
         self.road: Road = episodes.procedural(0, cfg, pooled=False) if cfg.procedural else load_road(cfg.road)
         if cfg.survey_noise_m and cfg.procedural:
@@ -134,9 +147,15 @@ class DescentEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (n_obs,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.max_steps = step_cap(cfg, self.road.length_m)
+        if render_mode is not None:  # a frame per step, played at the pace of a ride
+            v = qss_speed(self.road, self.base_envelope, cfg.gg_margin_mps2)
+            t_ride = float(np.sum(np.diff(self.road.s_m) * 2.0 / (v[1:] + v[:-1])))
+            fps = self.road.length_m / (cfg.ds_m * t_ride)
+            self.metadata = {**self.metadata, "render_fps": max(1, int(round(fps)))}
         self._state = np.zeros(4)  # n, χ, v, t
         self._s = 0.0
         self._steps = 0
+        self._ended: str | None = "no episode has begun"  # why step() needs a reset first
 
     # ------------------------------------------------------------------ the rider's state
     @property
@@ -150,11 +169,9 @@ class DescentEnv(gym.Env):
         return self._state.copy()
 
     def _check(self, cfg: EnvConfig) -> None:
+        """What the config can only be checked against: the road (its fields are checked
+        where they enter, :class:`EnvConfig`)."""
         road = self.road
-        if not (cfg.ds_m > 0 and cfg.substeps >= 1):
-            raise ValueError(
-                f"DescentEnv: ds_m must be > 0 and substeps >= 1, got {cfg.ds_m}, {cfg.substeps}"
-            )
         if max(cfg.preview_m, default=0.0) > road.length_m:
             raise ValueError(
                 f"DescentEnv: preview {max(cfg.preview_m)} m is longer than the road ({road.length_m:.0f} m)"
@@ -163,12 +180,17 @@ class DescentEnv(gym.Env):
             raise ValueError(
                 f"DescentEnv: lateral margins 2 x {cfg.lateral_margin_m} m are wider than the road"
             )
-        if not cfg.heading_scale_rad > 0:
-            raise ValueError(f"DescentEnv: heading_scale_rad must be > 0, got {cfg.heading_scale_rad}")
-        if not (cfg.v0_mps > cfg.stall_mps):
-            raise ValueError(f"DescentEnv: v0_mps must exceed stall_mps, got {cfg.v0_mps}")
-        if cfg.mu_range is not None and not (0.2 <= min(cfg.mu_range) <= max(cfg.mu_range) <= 1.4):
-            raise ValueError(f"DescentEnv: mu_range {cfg.mu_range} must lie within the table's [0.2, 1.4]")
+        room = self.base_envelope.margin_room_mps2(Loads(v_mps=10.0))
+        if cfg.gg_margin_mps2 >= room:
+            raise ValueError(
+                f"DescentEnv: gg_margin_mps2 {cfg.gg_margin_mps2:g} leaves nothing of the envelope "
+                f"(its smallest radius is {room:.2f} m/s² on a level road)"
+            )
+        wl, wr = road.width_left_m[0] - cfg.lateral_margin_m, road.width_right_m[0] - cfg.lateral_margin_m
+        if not -wr <= cfg.n0_m <= wl:
+            raise ValueError(
+                f"DescentEnv: n0_m {cfg.n0_m} lies off the road at the start [{-wr:.2f}, {wl:.2f}] m"
+            )
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -203,13 +225,19 @@ class DescentEnv(gym.Env):
         if cfg.random_start:
             v0 = episodes.safe_start(self.road, self.base_envelope, cfg, s0, self.envelope.rider.mu)
         self._state = np.array([cfg.n0_m, 0.0, v0, 0.0])
+        self._ended = None
         self._trail = [self.road.world(s0, cfg.n0_m)[:2]]
         if self.render_mode == "human":
             self.render()
-        return self._observation(), {"s_m": s0, "t_s": 0.0, "rider": self.envelope.rider.as_dict()}
+        return self._observation(), self._info(None)
 
     def step(self, action):
-        a = np.asarray(action, dtype=float).reshape(1, 2)
+        if self._ended is not None:
+            raise gym.error.ResetNeeded(f"DescentEnv.step: {self._ended}; call reset() first")
+        a = np.asarray(action, dtype=float)
+        if a.size != 2:
+            raise ValueError(f"DescentEnv.step: action must hold 2 numbers (a_x, a_y), got shape {a.shape}")
+        a = a.reshape(1, 2)
         if not np.isfinite(a).all():
             raise ValueError(f"DescentEnv.step: action must be finite, got {a.ravel().tolist()}")
         if self.config.residual_line_scale > 0:
@@ -222,14 +250,14 @@ class DescentEnv(gym.Env):
         self._steps += 1
         terminated = bool(out["crashed"][0] or out["stalled"][0] or out["finished"][0])
         truncated = bool(not terminated and self._steps >= self.max_steps)
-        info = {
-            k: (v[0].item() if v.ndim == 1 else tuple(v[0].tolist()))
-            for k, v in out.items()
-            if k not in ("y", "s")
-        }
-        info.update(
-            t_s=float(self._state[3]), s_m=self._s, n_m=float(self._state[0]), v_mps=float(self._state[2])
-        )
+        if terminated or truncated:
+            why = (
+                next(k for k in ("crashed", "stalled", "finished") if out[k][0])
+                if terminated
+                else "truncated"
+            )
+            self._ended = f"the episode ended ({why} at s = {self._s:.1f} m)"
+        info = self._info(out)
         if self.render_mode is not None:
             self._trail.append(self.road.world(self._s, self._state[0])[:2])
             if self.render_mode == "human":
@@ -258,6 +286,18 @@ class DescentEnv(gym.Env):
         return {**self.__dict__, "_view": None}
 
     # ------------------------------------------------------------------ helpers
+    def _info(self, out: dict[str, np.ndarray] | None) -> dict[str, float | bool]:
+        """The flat info (:data:`~descent_env.env.core.INFO_KEYS`) of the rider now."""
+        rider = self.envelope.rider
+        riders = {
+            "mu": rider.mu,
+            "mass_kg": rider.mass_kg,
+            "cda_m2": rider.cda_m2,
+            "max_power_w": rider.max_power_w,
+        }
+        arrays = info_arrays(np.array([self._s]), self._state[None, :], out, riders)
+        return {k: v[0].item() for k, v in arrays.items()}
+
     def _observation(self) -> np.ndarray:
         return observe(self.road, self.envelope, self.config, self.preview, np.array([self._s]),
                        self._state[None, :], None, [self.np_random], map_road=self.map_road,

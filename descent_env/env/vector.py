@@ -9,7 +9,16 @@ import numpy as np
 
 from descent_env.env import episodes
 from descent_env.env.config import preview_channels, step_cap
-from descent_env.env.core import _per_cell, _with_base, advance, extra_channels, line_plan, observe
+from descent_env.env.core import (
+    INFO_KEYS,
+    _per_cell,
+    _with_base,
+    advance,
+    extra_channels,
+    info_arrays,
+    line_plan,
+    observe,
+)
 from descent_env.env.scalar import DescentEnv
 from descent_env.road.ribbon import Road
 
@@ -107,17 +116,33 @@ class DescentVectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:
-            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
+            seeds = (
+                [seed + i for i in range(self.num_envs)] if isinstance(seed, int | np.integer) else list(seed)
+            )
+            if len(seeds) != self.num_envs or not all(
+                isinstance(sd, int | np.integer) and not isinstance(sd, bool) and sd >= 0 for sd in seeds
+            ):
+                raise ValueError(
+                    f"DescentVectorEnv.reset: seed must be an int >= 0 or {self.num_envs} of them (one per "
+                    f"rider), got {seed!r}"
+                )
             self._rngs = [gym.utils.seeding.np_random(sd)[0] for sd in seeds]
         for i in range(self.num_envs):
             self._reset_one(i)
         self._done[:] = False
-        return self._obs(), {"s_m": self._s.copy(), "mu": self._mu.copy()}
+        return self._obs(), self._info(None, None)
 
     def step(self, actions):
-        a = np.asarray(actions, dtype=float).reshape(self.num_envs, 2)
-        if not np.isfinite(a[~self._done]).all():
-            raise ValueError("DescentVectorEnv.step: actions must be finite")
+        a = np.asarray(actions, dtype=float)
+        if a.shape != (self.num_envs, 2):
+            raise ValueError(
+                f"DescentVectorEnv.step: actions must have shape ({self.num_envs}, 2), a row (a_x, a_y) per "
+                f"rider, got {a.shape}"
+            )
+        bad = ~np.isfinite(a).all(axis=1) & ~self._done
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ValueError(f"DescentVectorEnv.step: rider {i}'s action must be finite, got {a[i].tolist()}")
         a = np.where(self._done[:, None], 0.0, a)
         live = ~self._done
         for i in np.flatnonzero(self._done):  # NEXT_STEP autoreset: these only reset now
@@ -130,8 +155,7 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         truncated = live & ~terminated & (self._steps >= self._max_steps)
         reward = np.where(live, out["reward"], 0.0)
         done = terminated | truncated
-        info = {k: out[k] for k in ("finished", "crashed", "stalled", "clipped", "usage")}
-        info.update(t_s=self._y[:, 3].copy(), s_m=self._s.copy(), v_mps=self._y[:, 2].copy())
+        info = self._info(out, live)
         obs = self._obs()
         if self.autoreset_mode == gym.vector.AutoresetMode.SAME_STEP and done.any():
             # the episode's last observation and info under "final_obs" / "final_info" (with
@@ -141,7 +165,7 @@ class DescentVectorEnv(gym.vector.VectorEnv):
                 final_obs[i] = obs[i].copy()
             info["final_obs"] = final_obs
             info["_final_obs"] = done.copy()
-            last = {k: v.copy() for k, v in info.items() if not k.startswith(("final", "_final"))}
+            last = {k: info[k].copy() for k in INFO_KEYS}
             info["final_info"] = {**last, **{f"_{k}": done.copy() for k in last}}
             for i in np.flatnonzero(done):
                 self._reset_one(i)
@@ -149,6 +173,14 @@ class DescentVectorEnv(gym.vector.VectorEnv):
             done[:] = False
         self._done = done
         return obs, reward, terminated, truncated, info
+
+    def _info(self, out: dict[str, np.ndarray] | None, live: np.ndarray | None) -> dict[str, np.ndarray]:
+        """The riders' infos by the scalar env's keys (arrays), each with its ``_key`` mask
+        (all True: every rider reports every key, as in gymnasium's sync vector env)."""
+        r = self.config.rider
+        riders = {"mu": self._mu, "mass_kg": r.mass_kg, "cda_m2": r.cda_m2, "max_power_w": r.max_power_w}
+        info = info_arrays(self._s, self._y, out, riders, live)
+        return {**info, **{f"_{k}": np.ones(self.num_envs, dtype=bool) for k in info}}
 
     def _advance(self, actions: np.ndarray) -> dict[str, np.ndarray]:
         """One step of every rider (the core's ``advance``), each to its own finish line; the

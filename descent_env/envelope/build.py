@@ -33,10 +33,11 @@ import casadi as ca
 import numpy as np
 
 from descent_env.envelope.model import tyre_equations
+from descent_env.envelope.query import table_digest
 from descent_env.paths import cache_root
 from descent_env.physics.params import RiderBike
 
-TABLE_VERSION = 1
+TABLE_VERSION = 2  # 2: the table carries the SHA-256 of its numbers
 N_DIRECTIONS = 2880  # 0.125°: the spline rounds the shape's corners within 1e-3
 MU_GRID = tuple(np.round(np.arange(0.20, 1.401, 0.10), 4))
 _CHUNK = 180  # directions per batched NLP (IPOPT's time grows faster than linearly)
@@ -231,7 +232,7 @@ def build_table(
     else:
         results = [solve_shape(*job) for job in jobs]
     rho = np.concatenate([row for row, _ in results]).reshape(len(mu_grid), n_directions)
-    return {
+    table = {
         "version": np.array(TABLE_VERSION),
         "shape_params": np.array(json.dumps(shape_params(rider), sort_keys=True)),
         "key": np.array(table_key(rider, mu_grid, n_directions)),
@@ -241,6 +242,7 @@ def build_table(
         "rho_tau": rho,
         "build_s": np.array(time.perf_counter() - t0),
     }
+    return {**table, "sha256": np.array(table_digest(table))}
 
 
 def cache_dir() -> Path:

@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
+import warnings
+import zipfile
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from pathlib import Path
@@ -32,6 +33,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from descent_env.files import atomic_path
 from descent_env.physics import kernels
 from descent_env.physics.loads import Loads
 from descent_env.physics.params import RiderBike
@@ -41,6 +43,19 @@ _TINY = kernels.TINY
 
 class EnvelopeFileError(ValueError):
     """An envelope file that cannot be used for the rider at hand."""
+
+
+TABLE_ARRAYS = ("mu_grid", "beta_rad", "center_tau", "rho_tau")
+
+
+def table_digest(table: dict[str, Any]) -> str:
+    """SHA-256 of a table's numbers (float64, C order): what the ``sha256`` entry holds."""
+    h = hashlib.sha256()
+    for name in TABLE_ARRAYS:
+        a = np.ascontiguousarray(np.asarray(table[name], dtype=np.float64))
+        h.update(f"{name}{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +86,8 @@ class Envelope:
             raise EnvelopeFileError(
                 f"{where}: shape_params: built for other parameters (file, rider): {diff}"
             )
+        if "sha256" in table and str(np.asarray(table["sha256"])) != table_digest(table):
+            raise EnvelopeFileError(f"{where}: sha256: the table's content does not match its hash (altered)")
         beta = np.asarray(table["beta_rad"], dtype=float)
         rho = np.asarray(table["rho_tau"], dtype=float)
         centers = np.asarray(table["center_tau"], dtype=float)
@@ -96,11 +113,10 @@ class Envelope:
         try:
             with np.load(path, allow_pickle=False) as data:
                 table = {k: data[k] for k in data.files}
-        except (OSError, ValueError) as e:
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
             raise EnvelopeFileError(f"{path}: file: cannot be read as an envelope ({e})") from None
-        missing = {"version", "shape_params", "mu_grid", "beta_rad", "center_tau", "rho_tau", "key"} - set(
-            table
-        )
+        missing = {"version", "shape_params", "mu_grid", "beta_rad", "center_tau", "rho_tau", "key", "sha256"}
+        missing -= set(table)
         if missing:
             raise EnvelopeFileError(f"{path}: {sorted(missing)[0]}: missing from the envelope file")
         return Envelope.from_table(rider, table, str(path))
@@ -124,19 +140,25 @@ class Envelope:
                 f"RiderBike.mu: {rider.mu} lies outside the table's μ range [{mu_grid[0]}, {mu_grid[-1]}]"
             )
         path = cache_dir() / f"gg_{table_key(rider, mu_grid, n_directions)}.npz"
-        if rebuild or not path.is_file():
-            if verbose:
-                print(
-                    f"building the g-g database ({len(mu_grid)} μ x {n_directions} directions) ...",
-                    flush=True,
-                )
-            table = build_table(rider, mu_grid, n_directions)
+        if not rebuild and path.is_file():
+            try:
+                return _cached(path, rider, _stamp(path))
+            except EnvelopeFileError as e:  # truncated, corrupt or tampered: the cache is ours to rebuild
+                warnings.warn(f"{e}; rebuilding it", stacklevel=2)
+        if verbose:
+            print(f"building the g-g database ({len(mu_grid)} μ x {n_directions} directions) ...", flush=True)
+        table = build_table(rider, mu_grid, n_directions)
+        _cached.cache_clear()
+        try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(path.stem + f".{os.getpid()}.tmp.npz")
-            np.savez_compressed(tmp, **table)
-            tmp.replace(path)
-            _cached.cache_clear()
-        return _cached(path, rider)
+            with atomic_path(path) as tmp:
+                np.savez_compressed(tmp, **table)
+        except OSError as e:  # a read-only or full cache: use the table without keeping it
+            warnings.warn(
+                f"{path}: cannot cache the g-g table ({e.strerror or e}); using it unsaved", stacklevel=2
+            )
+            return Envelope.from_table(rider, table, str(path))
+        return _cached(path, rider, _stamp(path))
 
     def with_rider(self, rider: RiderBike) -> Envelope:
         """The same table for a rider of the same shape (mass, C_dA, power, μ may differ)."""
@@ -500,8 +522,14 @@ def _horner(c: Any, t: Any, stacked: bool = True) -> Any:
     return c0 + t * (c1 + t * (c2 + t * c3))
 
 
+def _stamp(path: Path) -> tuple[int, int]:
+    st = path.stat()
+    return st.st_mtime_ns, st.st_size
+
+
 @lru_cache(maxsize=8)
-def _cached(path: Path, rider: RiderBike) -> Envelope:
+def _cached(path: Path, rider: RiderBike, stamp: tuple[int, int]) -> Envelope:
+    """The table at ``path`` as it was at ``stamp`` (mtime, size): a file changed since is read again."""
     return Envelope.load(path, rider)
 
 

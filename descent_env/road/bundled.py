@@ -11,6 +11,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
+
 from descent_env.errors import RoadDataError
 from descent_env.road.files import road_from_file, road_from_track, road_with_elevation
 from descent_env.road.ribbon import Road
@@ -18,6 +20,7 @@ from descent_env.road.synthetic import l218_like
 from descent_env.road.track import read_gpx, read_kml
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data" / "roads"
+TRACKS_DIR = DATA_DIR.parent / "tracks"
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,15 @@ def _sa_calobra() -> Road:
 def _arcalis() -> Road:
     road = road_from_file(DATA_DIR / "arcalis_cg3_descent_osm_srtm3.csv", name="arcalis", width_m=6.0)
     return _downhill(road)
+
+
+def _mount_panorama() -> Road:
+    # the circuit's one long descent: from its summit (Skyline) down the Esses, the Dipper,
+    # Forrest's Elbow and Conrod Straight to its lowest point before Murray's Corner
+    lap = road_from_file(TRACKS_DIR / "mount_panorama_bounds_3d.csv", name="mount-panorama-lap")
+    top = int(np.argmax(lap.z_m))
+    bottom = top + int(np.argmin(lap.z_m[top:]))
+    return lap.section(lap.s_m[top], lap.s_m[bottom], name="mount-panorama")
 
 
 #: The Passo Redebus road is a narrow two-lane pass road; the source gives no width, so
@@ -83,6 +95,13 @@ BUNDLED: dict[str, BundledRoad] = {
             "SRTM3 elevation; two 3 m lanes",
             "ODbL 1.0, (c) OpenStreetMap contributors; SRTM3 (NASA, public domain)",
             _arcalis,
+        ),
+        BundledRoad(
+            "mount-panorama",
+            "Mount Panorama (Bathurst, AU) from its summit to its lowest point: 3.2 km, 175 m "
+            "down the Esses, the Dipper and Conrod Straight; surveyed 3D bounds (bank, widths)",
+            "LGPL-3.0, (c) TUM Institute of Automotive Technology (TUMRT/online_3D_racing_line_planning)",
+            _mount_panorama,
         ),
     )
 }

@@ -15,6 +15,7 @@ Formats, told apart by extension and CSV header:
 from __future__ import annotations
 
 import csv
+import io
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,8 @@ from descent_env.errors import RoadDataError, check_finite
 from descent_env.road.fit import Smoothing, bank_from_bounds, fit_ribbon
 from descent_env.road.geometry import project_to_polyline
 from descent_env.road.ribbon import Road, SmoothingReport
-from descent_env.road.track import Track, read_gpx, read_kml
+from descent_env.road.text import read_text
+from descent_env.road.track import Track, check_latlon, read_gpx, read_kml
 
 DEFAULT_LANE_WIDTH_M = 3.0  # one lane of a mountain road, when a file gives no widths
 
@@ -51,11 +53,12 @@ _Z = ("z_m", "z", "ele", "ele_m", "elevation", "elevation_m", "alt", "alt_m", "a
 def read_csv_columns(path: str | Path) -> dict[str, np.ndarray]:
     """Numeric columns of a CSV with a header line, by lower-case name."""
     where = str(path)
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = [(i + 1, r) for i, r in enumerate(csv.reader(f)) if r and "".join(r).strip()]
-    except OSError as e:
-        raise RoadDataError(where, "file", f"cannot be read ({e.strerror})") from None
+    text = read_text(path)
+    rows = [
+        (i + 1, r)
+        for i, r in enumerate(csv.reader(io.StringIO(text, newline="")))
+        if r and "".join(r).strip()
+    ]
     if not rows:
         raise RoadDataError(where, "file", "is empty")
     header = [h.strip().lstrip("#").strip().lower() for h in rows[0][1]]
@@ -94,6 +97,8 @@ def road_from_file(
     ``closed`` None detects a loop from the end points.
     """
     path = Path(path)
+    if path.is_dir():
+        raise RoadDataError(str(path), "file", "is a folder, not a road file")
     if not path.is_file():
         raise RoadDataError(str(path), "file", "not found")
     name = name or path.stem
@@ -113,7 +118,7 @@ def road_from_file(
         return _road_from_points(
             cols, geographic=True, width_m=width_m, smoothing=smoothing or SMOOTHING["points"], **kw
         )
-    if "w_tr_right_m" in cols or "banking_rad" in cols:
+    if "w_tr_right_m" in cols or "w_tr_left_m" in cols or "banking_rad" in cols:
         return _road_from_centerline(cols, width_m=width_m, smoothing=smoothing or SMOOTHING["track"], **kw)
     if _pick(cols, _X) is not None:
         return _road_from_points(
@@ -131,9 +136,14 @@ def road_from_track(
     spacing_m: float = 1.0,
     closed: bool | None = None,
 ) -> Road:
-    """A road along a GPX/KML track: in time order, stationary fixes dropped."""
+    """A road along a GPX/KML track: missing elevations interpolated, in time order,
+    jumps refused, stationary fixes dropped."""
     kind = "kml" if track.source.lower().endswith(".kml") else "gpx"
-    track = track.in_time_order().without_stationary() if kind == "gpx" else track
+    track = track.with_elevation_filled()
+    if kind == "gpx":
+        track = track.in_time_order()
+        track.check_speeds()
+        track = track.without_stationary()
     xyz = track.xyz()
     w = _half_width(width_m, track.source)
     return fit_ribbon(
@@ -156,6 +166,11 @@ def _road_from_centerline(cols, *, name, where, width_m, smoothing, spacing_m, c
     xyz = np.column_stack([x, y, np.zeros_like(x) if z is None else z])
     if "w_tr_right_m" in cols and "w_tr_left_m" in cols:
         wr, wl = cols["w_tr_right_m"], cols["w_tr_left_m"]
+    elif "w_tr_right_m" in cols or "w_tr_left_m" in cols:
+        given, missing = (
+            ("w_tr_right_m", "w_tr_left_m") if "w_tr_right_m" in cols else ("w_tr_left_m", "w_tr_right_m")
+        )
+        raise RoadDataError(where, missing, f"column missing while {given} is given: give both widths")
     else:
         wr = wl = _half_width(width_m, where)
     bank = cols.get("banking_rad", cols.get("bank_rad"))
@@ -169,6 +184,7 @@ def _road_from_points(cols, *, geographic, name, where, width_m, smoothing, spac
         from descent_env.road.geodesy import latlon_to_local
 
         lat, lon = _pick(cols, _LAT), _pick(cols, _LON)
+        check_latlon(lat, lon, where, "lat/lon")
         x, y = latlon_to_local(lat, lon, lat[0], lon[0])
         origin = (float(lat[0]), float(lon[0]))
     else:

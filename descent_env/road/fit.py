@@ -47,8 +47,16 @@ class Smoothing:
                 raise ValueError(f"Smoothing.{name} must be a finite length >= 0, got {value}")
 
 
+MAX_COORDINATE_M = 2.1e7  # half the equator: beyond it a number is no projected coordinate
+MAX_ELEVATION_M = 20_000.0  # |z|: Everest is 8,849 m, the Dead Sea shore -430 m
+MAX_STEP_M = 500.0  # between consecutive points in plan: more is a gap, not a road to fit
+MAX_RISE_M, MAX_POINT_GRADE = 25.0, 1.0  # between points: a rise over both is a glitch
+
+
 def check_points(xyz: np.ndarray, where: str, closed: bool = False) -> np.ndarray:
-    """Validate raw centerline points (n, 3): finite, at least two, no repeated point.
+    """Validate raw centerline points (n, 3): finite, at least two, no repeated point,
+    no coordinate beyond any map, no gap over 500 m, no elevation jump (over 25 m and
+    over a 100 % grade) between neighbours.
 
     A closed loop whose last point repeats its first has that last point dropped.
     """
@@ -62,12 +70,38 @@ def check_points(xyz: np.ndarray, where: str, closed: bool = False) -> np.ndarra
         xyz = xyz[:-1]
     if len(xyz) < 2:
         raise RoadDataError(where, "points", f"{len(xyz)} point(s); a road needs at least 2")
+    far = np.abs(xyz[:, :2]) > MAX_COORDINATE_M
+    if far.any():
+        i, k = np.argwhere(far)[0]
+        raise RoadDataError(
+            where, "points", f"coordinate {'xyz'[k]} = {xyz[i, k]:g} m at point {i} is beyond any map "
+            f"projection (|value| <= {MAX_COORDINATE_M:g} m); metres expected",
+        )  # fmt: skip
     step = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
     if (step < 1e-6).any():
         i = int(np.argmax(step < 1e-6))
         raise RoadDataError(
             where, "points", f"duplicate consecutive points {i} and {i + 1} at {xyz[i].tolist()}"
         )
+    plan = np.hypot(*np.diff(xyz[:, :2], axis=0).T)
+    if plan.max() > MAX_STEP_M:
+        i = int(np.argmax(plan))
+        raise RoadDataError(
+            where, "points", f"points {i} and {i + 1} are {plan[i]:.0f} m apart (at most {MAX_STEP_M:g} m): "
+            "a gap in the data, or two pieces joined; split the file there or add points",
+        )  # fmt: skip
+    rise = np.abs(np.diff(xyz[:, 2]))
+    steep = rise > np.maximum(MAX_RISE_M, MAX_POINT_GRADE * plan)
+    if steep.any():
+        i = int(np.argmax(steep))
+        raise RoadDataError(
+            where, "points", f"the elevation jumps by {rise[i]:.5g} m over {plan[i]:.1f} m between points "
+            f"{i} and {i + 1} (a grade of {100 * rise[i] / max(plan[i], 1e-9):.0f} %): a bad elevation there",
+        )  # fmt: skip
+    high = np.abs(xyz[:, 2]) > MAX_ELEVATION_M
+    if high.any():
+        i = int(np.argmax(high))
+        raise RoadDataError(where, "points", f"elevation z = {xyz[i, 2]:g} m at point {i} is none on Earth")
     return xyz
 
 

@@ -17,6 +17,10 @@ import numpy as np
 from descent_env.errors import RoadDataError, check_finite
 from descent_env.road.cache import derived
 
+# what a road can be: the steepest paved streets are about 37 % (20°), banked tracks and
+# velodromes up to about 45°; beyond these a fit is wrong (a bad elevation, a glitch)
+MAX_PITCH_RAD = float(np.arctan(1.0))  # a grade of 100 %
+MAX_BANK_RAD = float(np.radians(55.0))
 _ARRAY_FIELDS = (
     "s_m",
     "x_m",
@@ -114,6 +118,15 @@ class Road:
             if w.min() < 0:
                 i = int(np.argmin(w))
                 raise RoadDataError(where, name, f"negative width {w[i]} at s = {self.s_m[i]:.1f} m")
+        for name, limit, what in (("pitch_rad", MAX_PITCH_RAD, "grade"), ("bank_rad", MAX_BANK_RAD, "bank")):
+            a = np.abs(getattr(self, name))
+            if a.max() > limit:
+                i = int(np.argmax(a))
+                shown = f"{100 * np.tan(a[i]):.0f} %" if what == "grade" else f"{np.degrees(a[i]):.0f}°"
+                raise RoadDataError(
+                    where, name, f"a {what} of {shown} at s = {self.s_m[i]:.1f} m is no road "
+                    f"(limit {np.degrees(limit):.0f}°): check the elevations or the bank there",
+                )  # fmt: skip
 
     # ------------------------------------------------------------------ derived
     @cached_property
@@ -280,6 +293,30 @@ class Road:
                 for g in reversed(self.segments)
             ),
             notes=(*self.notes, "reversed"),
+        )
+
+    def section(self, s_start_m: float, s_end_m: float, name: str | None = None) -> Road:
+        """The open road from ``s_start_m`` to ``s_end_m``, cut at the nearest grid points
+        (the samples themselves, nothing re-interpolated), its s starting at 0."""
+        i, j = (int(round((s - self.s_m[0]) / self.spacing_m)) for s in (s_start_m, s_end_m))
+        if not 0 <= i < j < self.n_points:
+            raise ValueError(
+                f"{self.name}: section [{s_start_m}, {s_end_m}] m must lie within [0, {self.length_m:.1f}] m"
+            )
+        cut = slice(i, j + 1)
+        a = self.s_m[i]
+        return replace(
+            self,
+            name=name or self.name,
+            closed=False,
+            **{k: getattr(self, k)[cut] for k in _ARRAY_FIELDS if k != "s_m"},
+            s_m=self.s_m[cut] - a,
+            segments=tuple(
+                RoadSegment(g.name, max(g.s_start_m, a) - a, min(g.s_end_m, self.s_m[j]) - a)
+                for g in self.segments
+                if g.s_end_m > a and g.s_start_m < self.s_m[j]
+            ),
+            notes=(*self.notes, f"section s = {a:.1f} .. {self.s_m[j]:.1f} m of {self.name}"),
         )
 
     def mirrored(self) -> Road:

@@ -14,6 +14,10 @@ import numpy as np
 
 from descent_env.errors import RoadDataError
 from descent_env.road.geodesy import latlon_to_local
+from descent_env.road.text import read_text
+
+MAX_ELEVATION_FILL_M = 200.0  # missing elevations interpolated over at most this (horizontal)
+MAX_SPEED_MPS = 50.0  # no cyclist between two fixes: faster means a jump, a gap or shuffled times
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +74,48 @@ class Track:
             order, f"points were out of time order ({back} backward time steps); sorted by timestamp"
         )
 
+    def with_elevation_filled(self, max_gap_m: float = MAX_ELEVATION_FILL_M) -> Track:
+        """Missing (or NaN) elevations interpolated along the track from their neighbours;
+        a stretch without elevation longer than ``max_gap_m`` is refused, named. A track
+        with no elevation at all stays as it is (a flat road, see :meth:`xyz`)."""
+        ok = np.isfinite(self.ele_m)
+        if ok.all() or not ok.any():
+            return self
+        x, y = latlon_to_local(self.lat_deg, self.lon_deg, *self.origin_deg)
+        d = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+        good = np.flatnonzero(ok)
+        for i in np.flatnonzero(~ok & np.r_[True, ok[:-1]]):  # the first point of each missing run
+            j = i + int(np.argmax(ok[i:])) if ok[i:].any() else len(ok)
+            before, after = good[good < i], good[good >= j]
+            span = (d[after[0]] if after.size else d[-1]) - (d[before[-1]] if before.size else d[0])
+            if span > max_gap_m:
+                raise RoadDataError(
+                    self.source, "ele", f"no elevation at points {i}..{j - 1} (from lat "
+                    f"{self.lat_deg[i]:.6f}, lon {self.lon_deg[i]:.6f}) over {span:.0f} m: too long to "
+                    f"interpolate (at most {max_gap_m:g} m)",
+                )  # fmt: skip
+        ele = np.interp(d, d[ok], self.ele_m[ok])
+        note = f"elevation missing at {int((~ok).sum())} points: interpolated from their neighbours"
+        return replace(self, ele_m=ele, notes=(*self.notes, note))
+
+    def check_speeds(self, max_speed_mps: float = MAX_SPEED_MPS, min_step_m: float = 50.0) -> None:
+        """Refuse a timed track whose fixes jump: a step of more than ``min_step_m`` at
+        more than ``max_speed_mps`` (a gap in the recording, two rides joined, or
+        timestamps that do not follow the points)."""
+        if not self.has_time or self.n_points < 2:
+            return
+        x, y = latlon_to_local(self.lat_deg, self.lon_deg, *self.origin_deg)
+        step = np.hypot(np.diff(x), np.diff(y))
+        dt = np.diff(self.time_s)
+        fast = (step > min_step_m) & (step > max_speed_mps * np.maximum(dt, 0.0))
+        if fast.any():
+            i = int(np.argmax(fast))
+            raise RoadDataError(
+                self.source, "time", f"fixes {i} and {i + 1} are {step[i]:.0f} m apart in {dt[i]:g} s "
+                f"(over {max_speed_mps:g} m/s): a gap, two rides joined, or timestamps out of order; "
+                "split the file there",
+            )  # fmt: skip
+
     def without_stationary(self, min_step_m: float = 1.0) -> Track:
         """Drop fixes closer than ``min_step_m`` (horizontally) to the last kept fix:
         pauses and GPS jitter at standstill, which a road centerline cannot contain."""
@@ -111,10 +157,7 @@ def read_gpx(path: str | Path) -> Track:
 
     path = Path(path)
     where = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise RoadDataError(where, "file", f"cannot be read ({e.strerror})") from None
+    text = read_text(path, xml=True)
     if not text.strip():
         raise RoadDataError(where, "file", "is empty")
     try:
@@ -137,7 +180,7 @@ def read_gpx(path: str | Path) -> Track:
         time = epoch - epoch.min()
     else:
         time = np.full(len(points), np.nan)
-    _check_latlon(lat, lon, where, kind)
+    check_latlon(lat, lon, where, kind)
     notes = [] if np.isfinite(ele).all() else ["some points have no elevation"]
     return Track(where, lat, lon, ele, time, (float(lat[0]), float(lon[0])), tuple(notes))
 
@@ -177,7 +220,7 @@ def read_fit(path: str | Path) -> Track:
     else:
         time = np.full(len(lat), np.nan)
     lat_a, lon_a = np.asarray(lat), np.asarray(lon)
-    _check_latlon(lat_a, lon_a, where, "record")
+    check_latlon(lat_a, lon_a, where, "record")
     return Track(where, lat_a, lon_a, np.asarray(ele), time, (float(lat_a[0]), float(lon_a[0])))
 
 
@@ -214,9 +257,7 @@ def read_kml(path: str | Path) -> Track:
     path = Path(path)
     where = str(path)
     try:
-        root = ET.parse(path).getroot()
-    except OSError as e:
-        raise RoadDataError(where, "file", f"cannot be read ({e.strerror})") from None
+        root = ET.fromstring(read_text(path, xml=True))
     except ET.ParseError as e:
         raise RoadDataError(where, "kml", f"not valid XML ({e})") from None
     lines = []
@@ -236,15 +277,15 @@ def read_kml(path: str | Path) -> Track:
     lat = np.array([v[1] if len(v) > 1 else np.nan for v in values])
     ele = np.array([v[2] if len(v) > 2 else np.nan for v in values])
     notes = [f"longest of {len(lines)} LineStrings"] if len(lines) > 1 else []
-    if np.all(np.nan_to_num(ele) == 0):
+    if np.all(np.nan_to_num(ele) == 0):  # (mixed 2D and 3D tuples: the 2D ones have no elevation)
         ele = np.full_like(lon, np.nan)
         notes.append("no elevation in the KML (altitudes absent or all 0)")
-    _check_latlon(lat, lon, where, "coordinates")
+    check_latlon(lat, lon, where, "coordinates")
     time = np.full(lon.size, np.nan)
     return Track(where, lat, lon, ele, time, (float(lat[0]), float(lon[0])), tuple(notes))
 
 
-def _check_latlon(lat: np.ndarray, lon: np.ndarray, where: str, field: str) -> None:
+def check_latlon(lat: np.ndarray, lon: np.ndarray, where: str, field: str) -> None:
     bad = ~(np.isfinite(lat) & np.isfinite(lon) & (np.abs(lat) <= 90) & (np.abs(lon) <= 180))
     if bad.any():
         i = int(np.argmax(bad))

@@ -81,6 +81,7 @@ def test_margins_cost_time() -> None:
     assert all(r["ocp_cost_s"] >= 0 for r in rows)
 
 
+@pytest.mark.slow  # (two minutes of OCP solves; python -m pytest -m slow)
 def test_robustness_against_the_true_friction(tmp_path) -> None:
     rows = robustness_study(
         "l218-like",

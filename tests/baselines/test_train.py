@@ -47,7 +47,9 @@ def test_a_run_writes_its_files_and_reloads_to_the_same_actions(ppo_run) -> None
     for _ in range(20):
         a = agent.act(obs)
         np.testing.assert_array_equal(a, raw.predict(obs, deterministic=True)[0])
-        obs, *_ = env.step(a)
+        obs, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            break
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])

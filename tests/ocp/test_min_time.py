@@ -130,17 +130,69 @@ def test_non_convergence_is_reported(envelopes) -> None:
 @pytest.mark.parametrize(
     ("options", "match"),
     [
-        (OcpOptions(lateral_margin_m=3.5), "narrower than the lateral margins"),
-        (OcpOptions(v0_mps=0.0), "v0_mps must be > 0"),
-        (OcpOptions(spacing_m=15.0), "too coarse for the smallest radius"),
-        (OcpOptions(s_start_m=100.0, s_end_m=5000.0), "leaves the road"),
-        (OcpOptions(s_start_m=1700.0, s_end_m=1600.0), "must be below s_end_m"),
-        (OcpOptions(n0_m=5.0), "n0_m"),
+        (dict(lateral_margin_m=3.5), "narrower than the lateral margins"),
+        (dict(spacing_m=15.0), "too coarse for the smallest radius"),
+        (dict(s_start_m=100.0, s_end_m=5000.0), "leaves the road"),
+        (dict(s_start_m=1700.0, s_end_m=1600.0), "must be below s_end_m"),
+        (dict(n0_m=5.0), "n0_m"),
+        (dict(gg_margin_mps2=8.0), "leaves nothing of the envelope"),
     ],
 )
-def test_bad_input_before_ipopt(envelopes, options: OcpOptions, match: str) -> None:
+def test_bad_input_before_ipopt(envelopes, options: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
-        solve_min_time(l218_like(), RiderBike(), options, envelope=envelopes["optimal"])
+        solve_min_time(l218_like(), RiderBike(), OcpOptions(**options), envelope=envelopes["optimal"])
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        (dict(v0_mps=0.0), "v0_mps: must be at least v_min_mps = 1 m/s"),
+        (dict(v0_mps=float("nan")), "v0_mps: must be a finite number"),
+        (dict(spacing_m=float("inf")), "spacing_m: must be a finite number"),
+        (dict(spacing_m=1e6), "spacing_m: must lie in"),
+        (dict(spacing_m=1e-9), "spacing_m: must lie in"),
+        (dict(nodes=100_000_000), "nodes: must lie in"),
+        (dict(nodes=2.5), "nodes: must be an integer"),
+        (dict(gg_margin_mps2=-1.0), "gg_margin_mps2: must lie in"),
+        (dict(gg_margin_mps2=50.0), "gg_margin_mps2: must lie in"),
+        (dict(tol=0.0), "tol: must lie in"),
+        (dict(v_min_mps=5.0, v_max_mps=2.0), "v_max_mps: must lie in"),
+    ],
+)
+def test_options_are_checked_where_they_enter(options: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        OcpOptions(**options)
+
+
+def test_a_slower_start_is_never_faster(envelopes) -> None:
+    # from rest the discretisation must not let the speed jump (0.1 -> 40 m/s in 2 m gave a
+    # faster "optimum" from 0.1 m/s than from 10 m/s): the time is monotone in v0
+    road = l218_like()
+    times = [
+        solve_min_time(road, RiderBike(), OcpOptions(s_end_m=300.0, v0_mps=v0), envelope=envelopes["optimal"])
+        for v0 in (1.0, 2.0, 10.0)
+    ]
+    assert all(sol.converged for sol in times)
+    assert times[0].time_s > times[1].time_s > times[2].time_s
+    # the first metres from 1 m/s: v² grows by at most 2 a Δs with a below gravity plus traction
+    first = times[0]
+    gain = np.diff(first.v_mps[:5] ** 2) / (2 * np.diff(first.s_m[:5]))
+    assert gain.max() < 1.2 * GRAVITY_MPS2
+
+
+def test_a_result_outside_the_envelope_is_not_an_optimum(l218_solution, envelopes) -> None:
+    from ocp.solution import Solution
+
+    road, sol = l218_solution
+    ax = sol.ax_mps2.copy()
+    ax[100] = -15.0  # braking beyond what the tyres give (about 1 g on the level)
+    bad = Solution.from_states(
+        road, sol.rider, envelopes["optimal"], sol.s_m, sol.n_m, sol.chi_rad, sol.v_mps, ax, sol.ay_mps2,
+        0.0, "Solve_Succeeded", True, sol.iterations, sol.solve_wall_s,
+    )  # fmt: skip
+    assert not bad.converged
+    assert f"at s = {sol.s_m[100]:.1f} m" in bad.status
+    assert sol.converged and sol.usage.max() <= 1.001
 
 
 def test_save_load_and_csv(l218_solution, tmp_path) -> None:

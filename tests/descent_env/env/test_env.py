@@ -86,7 +86,7 @@ def test_rk4_steps_equal_an_adaptive_integration_of_the_same_equations(envelopes
     for _ in range(40):
         action = rng.uniform([-0.3, -0.02], [0.3, 0.02]).astype(np.float32)  # stays on the road
         _, _, term, _, info = env.step(action)
-        ax, ay = info["applied_mps2"]
+        ax, ay = info["applied_ax_mps2"], info["applied_ay_mps2"]
 
         def rhs(si, yi, ax=ax, ay=ay):
             return dyn.state_derivatives(yi[0], yi[1], yi[2], ax, ay, road.interp(si, "omega_x"),
@@ -189,17 +189,17 @@ def test_replaying_the_optimum_finishes_within_one_percent(envelopes) -> None:
 
 def test_domain_randomisation_and_preview_noise(envelopes) -> None:
     env = make(mu_range=(0.5, 0.9), mass_range_kg=(60.0, 90.0), preview_noise=0.05)
-    riders = [env.reset(seed=k)[1]["rider"] for k in range(5)]
-    mus = [r["mu"] for r in riders]
+    riders = [{k: v for k, v in env.reset(seed=k)[1].items() if k.startswith("rider_")} for k in range(5)]
+    mus = [r["rider_mu"] for r in riders]
     assert len(set(mus)) == 5 and all(0.5 <= m <= 0.9 for m in mus)
-    assert env.reset(seed=2)[1]["rider"] == riders[2]  # seeded
+    assert {k: v for k, v in env.reset(seed=2)[1].items() if k.startswith("rider_")} == riders[2]  # seeded
     # lower grip, smaller envelope: the same hard lateral request is clipped harder
     low = make(mu_range=(0.5, 0.5))
     high = make(mu_range=(0.9, 0.9))
     for e in (low, high):
         e.reset(seed=0)
     a = np.array([0.0, 1.0], dtype=np.float32)
-    assert low.step(a)[4]["applied_mps2"][1] < high.step(a)[4]["applied_mps2"][1]
+    assert low.step(a)[4]["applied_ay_mps2"] < high.step(a)[4]["applied_ay_mps2"]
     with pytest.raises(ValueError, match="mu_range"):
         make(mu_range=(0.1, 0.9))
 
@@ -439,4 +439,5 @@ def test_the_residual_env_adds_the_agents_correction_to_the_line_controller(enve
     base = line(None)
     info = residual.step(a)[4]
     scales = np.array([residual.config.ax_scale_mps2, residual.config.ay_scale_mps2])
-    np.testing.assert_allclose(info["requested_mps2"], (base + 0.25 * a) * scales, rtol=1e-6)
+    requested = [info["requested_ax_mps2"], info["requested_ay_mps2"]]
+    np.testing.assert_allclose(requested, (base + 0.25 * a) * scales, rtol=1e-6)

@@ -8,7 +8,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from descent_env.envelope.query import Envelope, EnvelopeFileError
+from descent_env.envelope.build import cache_dir, table_key
+from descent_env.envelope.query import Envelope, EnvelopeFileError, table_digest
 from descent_env.envelope.verify import compare_with_nlp, random_loads
 from descent_env.physics.loads import Loads
 from descent_env.physics.params import BRAKING_STRATEGIES, RiderBike
@@ -153,9 +154,10 @@ def test_wrong_file_and_version(tmp_path, envelopes) -> None:
     env = envelopes["optimal"]
     centers = np.tile(env.center_tau, (len(env.mu_grid), 1))
     table = {
-        "version": np.array(1), "shape_params": np.array('{"braking": "front_only"}'), "key": np.array("x"),
+        "version": np.array(2), "shape_params": np.array('{"braking": "front_only"}'), "key": np.array("x"),
         "mu_grid": env.mu_grid, "beta_rad": env.beta_rad, "center_tau": centers, "rho_tau": env.rho_tau,
     }  # fmt: skip
+    table["sha256"] = np.array(table_digest(table))
     path = tmp_path / "other.npz"
     np.savez(path, **table)
     with pytest.raises(EnvelopeFileError, match="other.npz: shape_params: built for other parameters"):
@@ -196,3 +198,34 @@ def test_rounded_envelope_is_never_larger(envelopes) -> None:
         assert np.median((exact - soft) / exact) < 5e-3  # a slight, conservative shrink
         assert (exact - soft).max() > 1e-3
     assert env.rounded(0.0) is env
+
+
+SMALL = {"mu_grid": (0.6, 0.75, 1.0), "n_directions": 36}  # a table built in a fraction of a second
+
+
+def test_a_damaged_cache_table_is_rebuilt_saying_so(monkeypatch, tmp_path) -> None:
+    monkeypatch.setenv("DESCENT_CACHE", str(tmp_path))
+    rider = RiderBike(mu=0.75)
+    good = Envelope.for_rider(rider, **SMALL)
+    path = cache_dir() / f"gg_{table_key(rider, SMALL['mu_grid'], SMALL['n_directions'])}.npz"
+    with np.load(path) as data:
+        table = {k: data[k] for k in data.files}
+    np.savez(path, **{**table, "rho_tau": 3 * table["rho_tau"]})  # tampered: a grip three times the truth
+    with pytest.raises(EnvelopeFileError, match="sha256: the table's content does not match"):
+        Envelope.load(path, rider)
+    for damage in (lambda: np.savez(path, **{**table, "rho_tau": 3 * table["rho_tau"]}),
+                   lambda: path.write_bytes(path.read_bytes()[:200]),  # truncated
+                   lambda: path.write_bytes(b"")):  # fmt: skip
+        damage()
+        with pytest.warns(UserWarning, match="rebuilding it"):
+            again = Envelope.for_rider(rider, **SMALL)
+        np.testing.assert_array_equal(again.rho_tau, good.rho_tau)
+    assert not [p for p in path.parent.iterdir() if ".tmp" in p.name]
+
+
+def test_an_unwritable_cache_still_answers(monkeypatch, tmp_path) -> None:
+    (tmp_path / "file").write_text("")  # a cache "folder" below a file: no one can write there, root neither
+    monkeypatch.setenv("DESCENT_CACHE", str(tmp_path / "file" / "cache"))
+    with pytest.warns(UserWarning, match="cannot cache the g-g table"):
+        env = Envelope.for_rider(RiderBike(mu=0.75), **SMALL)
+    assert env.limits(Loads(v_mps=10.0))["max_brake_mps2"] > 5

@@ -1,0 +1,99 @@
+"""A downloaded agent runs no code: the loader never unpickles what a model zip holds."""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import pickle
+import shutil
+import zipfile
+
+import numpy as np
+import pytest
+
+from baselines.train import load_agent, train
+
+
+class _Touch:
+    """Unpickling this runs ``os.system("touch PATH")``: what a crafted agent would do."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.path}",))
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny")
+    tiny = {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
+    return train("redebus", "ppo", 64, 0, out / "run", eval_road=None, n_envs=1, progress_bar=False,
+                 overrides=tiny)  # fmt: skip
+
+
+def _crafted(run, folder, marker) -> None:
+    """A copy of ``run`` whose zip serialises a payload in place of its observation space."""
+    shutil.copytree(run, folder)
+    src, dst = run / "model.zip", folder / "model.zip"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "data":
+                doc = json.loads(data)
+                payload = base64.b64encode(pickle.dumps(_Touch(str(marker)))).decode()
+                doc["observation_space"] = {":type:": "<class 'object'>", ":serialized:": payload}
+                data = json.dumps(doc).encode()
+            zout.writestr(item, data)
+
+
+def test_a_crafted_agent_zip_runs_nothing(run, tmp_path) -> None:
+    from stable_baselines3 import PPO
+
+    marker, crafted = tmp_path / "pwned", tmp_path / "crafted"
+    _crafted(run, crafted, marker)
+    # the file is truly malicious: SB3's own load runs its payload
+    try:
+        PPO.load(crafted / "model.zip", device="cpu")
+    except Exception:  # noqa: BLE001 - what it does after running the payload does not matter
+        pass
+    assert marker.exists()
+    marker.unlink()
+    # ours reads the weights only, and the agent acts as the original does
+    agent = load_agent(crafted)
+    assert not marker.exists()
+    obs = np.zeros(agent.meta["observation_dim"], dtype=np.float32)
+    np.testing.assert_array_equal(agent.act(obs), load_agent(run).act(obs))
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (lambda m: m | {"algo": "dqn"}, "algo 'dqn' is none of"),
+        (lambda m: m | {"observation_dim": "88"}, "observation_dim must be a positive integer"),
+        (lambda m: m | {"sb3_kwargs": [1, 2]}, "sb3_kwargs must be an object"),
+        (lambda m: [m], "not a run's meta.json"),
+        (lambda m: m | {"hyperparams_version": 0}, "hyperparameter version 0"),
+        (lambda m: m | {"observation_dim": 12}, "do not fit the network"),
+    ],
+)
+def test_a_bad_meta_is_a_clear_error(run, tmp_path, edit, match) -> None:
+    folder = tmp_path / "bad"
+    shutil.copytree(run, folder)
+    meta = json.loads((folder / "meta.json").read_text())
+    (folder / "meta.json").write_text(json.dumps(edit(meta)))
+    with pytest.raises(ValueError, match=match):
+        load_agent(folder)
+
+
+def test_a_zip_without_weights_is_a_clear_error(run, tmp_path) -> None:
+    folder = tmp_path / "empty"
+    shutil.copytree(run, folder)
+    with zipfile.ZipFile(folder / "model.zip", "w") as z:
+        z.writestr("data", "{}")
+    with pytest.raises(ValueError, match="no policy.pth inside"):
+        load_agent(folder)
+    (folder / "model.zip").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a model file"):
+        load_agent(folder)
