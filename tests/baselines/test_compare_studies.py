@@ -127,6 +127,7 @@ def test_rollout_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert "no such run folder or model file" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # (50 s of OCP solves on surveyed maps; the benchmark's -gps2 tasks ride noisy maps in CI)
 def test_noisy_road_data_costs_the_planners_time(tmp_path) -> None:
     # plans made on a GPS survey (2 m error) and replayed on the true road: no better than
     # the optimum on the true road, and worse than the plan made on it
