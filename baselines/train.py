@@ -275,11 +275,19 @@ def load_agent(path: str | Path) -> Agent:
     meta_path = _meta_path(path)
     meta = _checked_meta(run_meta(path), meta_path)
     _check_weights_zip(zip_path)
-    model = _model_from_meta(meta)
+    import pickle
+
+    try:
+        model = _model_from_meta(meta)
+    except (TypeError, ValueError, KeyError, AttributeError) as e:  # a value the algorithm cannot take
+        raise ValueError(f"{meta_path}: sb3_kwargs / policy_kwargs cannot build the model ({e})") from None
     try:
         model.set_parameters(str(zip_path), exact_match=True, device="cpu")
-    except (RuntimeError, KeyError, ValueError) as e:
-        raise ValueError(f"{zip_path}: its weights do not fit the network of {meta_path} ({e})") from None
+    except (RuntimeError, KeyError, ValueError, TypeError, EOFError, pickle.UnpicklingError) as e:
+        raise ValueError(
+            f"{zip_path}: its weights are not plain tensors that fit the network of {meta_path} "
+            f"({type(e).__name__}); refused"
+        ) from None
     return Agent(model, meta, zip_path)
 
 
@@ -303,6 +311,12 @@ def _checked_meta(meta: dict[str, Any], where: Path) -> dict[str, Any]:
     policy = meta["sb3_kwargs"].get("policy_kwargs", {})
     if not isinstance(policy, dict):  # (plain JSON values only: nothing a string can make run)
         raise ValueError(f"{where}: policy_kwargs must be an object, got {policy!r}")
+    refused = sorted({"device", "env", "policy", "_init_setup_model"} & set(meta["sb3_kwargs"]))
+    # (a class or a function is no JSON value: a name standing for one would be ours to trust)
+    classes = {"activation_fn", "features_extractor_class", "optimizer_class", "features_extractor_kwargs"}
+    refused += sorted(f"policy_kwargs.{k}" for k in classes & set(policy))
+    if refused:
+        raise ValueError(f"{where}: sb3_kwargs may not set {refused}")
     return meta
 
 
@@ -397,7 +411,7 @@ def observation_kwargs(path: str | Path) -> dict[str, Any]:
     says what is missing)."""
     path = Path(path)
     try:
-        meta = json.loads(_meta_path(path).read_text())
+        meta = _checked_meta(run_meta(path), _meta_path(path))
     except FileNotFoundError:
         return {}
     return {

@@ -35,12 +35,13 @@ def check_number(
     number (an integer with ``integer``) in [low, high] ((low, high] with ``low_open``);
     None passes when ``optional``. ``where`` names the field, e.g. ``EnvConfig.ds_m``."""
     import math
+    import numbers
 
     if value is None and optional:
         return
     kind = "an integer" if integer else "a finite number"
-    if isinstance(value, bool) or not isinstance(value, int if integer else int | float):
-        if not (integer and isinstance(value, float) and value.is_integer()):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral if integer else numbers.Real):
+        if not (integer and isinstance(value, numbers.Real) and float(value).is_integer()):
             raise ValueError(f"{where}: must be {kind}, got {value!r}")
     if not math.isfinite(value):
         raise ValueError(f"{where}: must be {kind}, got {value!r}")

@@ -11,6 +11,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from descent_env.files import atomic_path
+
 if TYPE_CHECKING:
     from descent_env.road.ribbon import Road
 
@@ -27,10 +29,10 @@ def pyplot():
 
 
 def save_figure(fig, path: str | Path, dpi: int = 100) -> Path:
-    """Write ``fig`` to ``path`` (its folder made as needed) and close it."""
+    """Write ``fig`` to ``path`` atomically (its folder made as needed) and close it."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
     pyplot().close(fig)
     return path
 

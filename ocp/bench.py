@@ -10,7 +10,7 @@ import sys
 import time
 from typing import Any
 
-from descent_env.bench.optima import optima_file, stored_optima
+from descent_env.bench.optima import mismatch, optima_file, stored_optima
 from descent_env.bench.suite import DEFAULT_SUITE, SPLITS, SUITES, Task, tasks
 from descent_env.cli.args import number, output_dir
 from descent_env.env.config import EnvConfig
@@ -52,6 +52,7 @@ def solve_task(task: Task) -> dict[str, Any]:
     return {
         "optimal_time_s": round(sol.time_s, 6),
         "hash": task.content_hash(),
+        "fingerprint": task.fingerprint(),
         "road": task.road,
         "rider": task.true_rider.as_dict(),
         "solver": {k: v for k, v in asdict(options).items() if v is not None},
@@ -72,28 +73,32 @@ def verify(suite: str, names: list[str] | None = None, update: bool = False, pro
     unknown = set(names or ()) - {t.name for t in tasks(suite)}
     if unknown:
         raise ValueError(f"verify: {sorted(unknown)} not tasks of {suite}")
+    without = sorted(set(names or ()) - {t.name for t in chosen})
+    if without:
+        raise ValueError(f"verify: {without} have no optimum to verify (a distribution of roads)")
     rows, solved, same = [], {}, {}
     for t in chosen:
         # a GPS-noisy map's task rides the same road with the same rider: the same OCP
         key = (t.road, json.dumps(t.true_rider.as_dict(), sort_keys=True), repr(task_options(t)))
         if key not in same:
             same[key] = solve_task(t)
-        rec = solved[t.name] = {**same[key], "hash": t.content_hash()}
+        rec = solved[t.name] = {**same[key], "hash": t.content_hash(), "fingerprint": t.fingerprint()}
         old = stored.get(t.name)
-        rel = None if old is None else abs(rec["optimal_time_s"] / old["optimal_time_s"] - 1.0)
-        hash_ok = old is not None and old.get("hash") == rec["hash"]
+        old_time = (old or {}).get("optimal_time_s")
+        rel = None if not isinstance(old_time, int | float) else abs(rec["optimal_time_s"] / old_time - 1.0)
+        hash_ok = old is not None and not mismatch(t, old)
         ok = bool(hash_ok and rel is not None and rel <= VERIFY_RTOL)
-        row = {"task": t.name, "stored_s": None if old is None else old["optimal_time_s"],
+        row = {"task": t.name, "stored_s": old_time,
                "solved_s": rec["optimal_time_s"], "rel_diff": rel, "hash_ok": hash_ok, "ok": ok,
                "wall_s": rec["wall_s"]}  # fmt: skip
         rows.append(row)
         if progress:
             progress(row)
-    if update:
-        merged = {**stored, **solved}
-        order = [t.name for t in tasks(suite) if t.name in merged]
-        data = {"suite": suite, "tasks": {k: merged[k] for k in order}}
-        write_atomic(optima_file(suite), json.dumps(data, indent=1, ensure_ascii=False) + "\n")
+        if update:  # after every task: a later one that fails loses none of these
+            merged = {**stored, **solved}
+            order = [t.name for t in tasks(suite) if t.name in merged]
+            data = {"suite": suite, "tasks": {k: merged[k] for k in order}}
+            write_atomic(optima_file(suite), json.dumps(data, indent=1, ensure_ascii=False) + "\n")
     return rows
 
 

@@ -49,37 +49,77 @@ class PolicySource:
 def resolve_policy(policy: str | Callable) -> PolicySource:
     """The :class:`PolicySource` of a callable or a policy string (see the module docstring)."""
     if isinstance(policy, PolicySource):
-        return policy
+        return _checked(policy, repr(policy))
     if callable(policy):
-        return PolicySource(lambda env: policy)
+        return _from_callable(policy)
     if not isinstance(policy, str) or not policy:
         raise ValueError(f"policy: a callable or a spec string, got {policy!r}")
-    for ep in sorted(entry_points(group=POLICY_GROUP), key=lambda e: e.name):
-        source = ep.load()(policy)
-        if source is not None:
-            return source
     target, sep, name = policy.rpartition(":")
-    if not sep or not name.isidentifier():
+    if not target.endswith(".py"):  # (a file is ours to load; everything else may be a plug-in's)
+        for ep in sorted(entry_points(group=POLICY_GROUP), key=lambda e: e.name):
+            try:
+                resolver = ep.load()
+            except ImportError as e:
+                raise ValueError(
+                    f"policy {policy!r}: the policy plug-in {ep.name!r} cannot load ({e})"
+                ) from None
+            source = resolver(policy)
+            if source is not None:
+                return _checked(source, policy)
+    if not sep or not target or not name.isidentifier():
         raise ValueError(f"policy {policy!r}: not a controller, agent, file.py:function or module:function")
-    if target.endswith(".py"):
-        path = Path(target)
-        if not path.is_file():
-            raise FileNotFoundError(f"{target}: no such policy file (policy {policy!r})")
-        spec = importlib.util.spec_from_file_location(f"descent_policy_{abs(hash(path.resolve()))}", path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module
-        spec.loader.exec_module(module)  # the user's own code, which they asked us to run
-    else:
-        try:
-            module = importlib.import_module(target)
-        except ImportError as e:
-            raise ValueError(f"policy {policy!r}: cannot import {target!r} ({e})") from None
+    module = _load_file(target, policy) if target.endswith(".py") else _import(target, policy)
     fn = getattr(module, name, None)
     if not callable(fn):
         raise ValueError(f"policy {policy!r}: {target} has no callable {name!r}")
-    if getattr(fn, "descent_policy_factory", False):
-        return PolicySource(fn)
-    return PolicySource(lambda env: fn)
+    return _from_callable(fn)
+
+
+#: What a policy may set of its env: how it observes and acts (a trained agent's layout).
+#: The road, the rider, the start and the conditions are the task's.
+POLICY_ENV_FIELDS = ("preview_m", "speed_preview", "line_preview", "heading_scale_rad", "residual_line_scale",
+                     "ax_scale_mps2", "ay_scale_mps2")  # fmt: skip
+
+
+def _checked(source: PolicySource, label: str) -> PolicySource:
+    other = sorted(set(source.env_kwargs) - set(POLICY_ENV_FIELDS))
+    if other:
+        raise ValueError(
+            f"policy {label}: may set only how it observes and acts ({', '.join(POLICY_ENV_FIELDS)}), "
+            f"not {other}: the task sets the rest"
+        )
+    return source
+
+
+def _from_callable(fn: Callable) -> PolicySource:
+    """A callable obs -> action, or a factory env -> callable marked ``descent_policy_factory``."""
+    return PolicySource(fn) if getattr(fn, "descent_policy_factory", False) else PolicySource(lambda env: fn)
+
+
+def _load_file(target: str, policy: str):
+    path = Path(target)
+    if not path.is_file():
+        raise FileNotFoundError(f"{target}: no such policy file (policy {policy!r})")
+    folder = str(path.resolve().parent)
+    spec = importlib.util.spec_from_file_location(f"descent_policy_{path.stem}_{abs(hash(folder))}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    sys.path.insert(0, folder)  # its own helpers beside it import
+    try:
+        spec.loader.exec_module(module)  # the user's own code, which they asked us to run
+    except Exception as e:
+        sys.modules.pop(spec.name, None)
+        raise ValueError(f"policy {policy!r}: {target} failed to load ({type(e).__name__}: {e})") from None
+    finally:
+        sys.path.remove(folder)
+    return module
+
+
+def _import(target: str, policy: str):
+    try:
+        return importlib.import_module(target)
+    except Exception as e:  # (ImportError, or the module's own error while importing)
+        raise ValueError(f"policy {policy!r}: cannot import {target!r} ({type(e).__name__}: {e})") from None
 
 
 def ride(env: DescentEnv, policy: Callable, seed: int) -> dict[str, Any]:

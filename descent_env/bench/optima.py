@@ -36,10 +36,30 @@ def checked_optimum(task: Task, record: dict[str, Any] | None) -> tuple[float | 
         return None, "a distribution of roads: no one optimum"
     if record is None:
         return None, "no optimum stored for this task (descent bench verify --update)"
+    why = mismatch(task, record)
+    if why:
+        return None, f"the stored optimum belongs to another version of the task ({why}): no gap reported"
+
+    time_s = record.get("optimal_time_s")
+    if not isinstance(time_s, int | float) or not time_s > 0:
+        return None, f"the stored record has no optimal time ({time_s!r})"
+    return float(time_s), ""
+
+
+FINGERPRINT_RTOL = 1e-6
+
+
+def mismatch(task: Task, record: dict[str, Any]) -> str:
+    """Why ``record`` is not of ``task`` as it is now ("" when it is): its hash, or a
+    fingerprint integral off by more than 1e-6 (relative)."""
     now = task.content_hash()
     if record.get("hash") != now:
-        return None, (
-            f"the stored optimum belongs to another version of the task (hash {record.get('hash')}, "
-            f"now {now}): no gap reported"
-        )
-    return float(record["optimal_time_s"]), ""
+        return f"hash {record.get('hash')}, now {now}"
+    stored = record.get("fingerprint")
+    if not isinstance(stored, dict):
+        return "no fingerprint stored"
+    for key, value in task.fingerprint().items():
+        old = stored.get(key)
+        if not isinstance(old, int | float) or abs(old - value) > FINGERPRINT_RTOL * max(abs(value), 1.0):
+            return f"{key} {old!r}, now {value:.9g}"
+    return ""

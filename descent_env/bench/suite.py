@@ -51,25 +51,30 @@ class Task:
         return f"descent_env/Bench-{self.name}-v{suite.rsplit('-v', 1)[1]}"
 
     def content_hash(self) -> str:
-        """SHA-256 (16 hex digits) of the task's road samples (rounded to µm / µrad, so that
-        the last bits of a platform's arithmetic do not count), rider and conditions."""
-        h = hashlib.sha256()
-        if self.has_optimum:
-            road = load_road(self.road)
-            for name in (
-                "s_m",
-                "x_m",
-                "y_m",
-                "z_m",
-                "pitch_rad",
-                "bank_rad",
-                "width_left_m",
-                "width_right_m",
-            ):
-                h.update(np.round(getattr(road, name), 6).astype(np.float64).tobytes())
-        blob = {"road": self.road, "rider": self.true_rider.as_dict(), "conditions": dict(self.conditions)}
-        h.update(json.dumps(blob, sort_keys=True, default=str).encode())
-        return h.hexdigest()[:16]
+        """SHA-256 (16 hex digits) of what the task is made of that has no rounding: the
+        road's name and sample count, the rider and the conditions. The road's geometry is
+        checked by :meth:`fingerprint`, within a tolerance (a hash of fitted floats would
+        change with the last bits of a platform's arithmetic)."""
+        n_points = load_road(self.road).n_points if self.has_optimum else 0
+        blob = {"road": self.road, "n_points": n_points, "rider": self.true_rider.as_dict(),
+                "conditions": dict(self.conditions)}  # fmt: skip
+        return hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+    def fingerprint(self) -> dict[str, float]:
+        """Integrals of the road's geometry (m, rad·m, m²): its length, drop, total turn,
+        and the integrals of |pitch|, |bank| and width; any change of the road moves them."""
+        if not self.has_optimum:
+            return {}
+        road = load_road(self.road)
+        ds = road.spacing_m
+        return {
+            "length_m": road.length_m,
+            "drop_m": road.drop_m,
+            "turn_rad": float(np.abs(road.omega_z).sum() * ds),
+            "pitch_rad_m": float(np.abs(road.pitch_rad).sum() * ds),
+            "bank_rad_m": float(np.abs(road.bank_rad).sum() * ds),
+            "width_m2": float(road.width_m.sum() * ds),
+        }
 
 
 def _real(road: str, what: str) -> list[Task]:

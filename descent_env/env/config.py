@@ -4,6 +4,7 @@ its observation and planners."""
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -82,6 +83,10 @@ class EnvConfig:
         def pair(name: str, low: float, high: float) -> None:
             check_range_pair(f"EnvConfig.{name}", getattr(self, name), low, high)
 
+        if isinstance(self.road, os.PathLike):
+            object.__setattr__(self, "road", os.fspath(self.road))
+        if isinstance(self.rider, str):
+            object.__setattr__(self, "rider", preset(self.rider))
         for name in ("preview_m", "road_pool", *(f.name for f in fields(self) if f.name.endswith(_PAIRS))):
             value = getattr(self, name)
             if isinstance(value, list | np.ndarray):  # from JSON or numpy: the tuple it stands for
@@ -91,7 +96,7 @@ class EnvConfig:
         if not isinstance(self.road, str) or not self.road:
             raise ValueError(f"EnvConfig.road: must be a road's name or file, got {self.road!r}")
         if not isinstance(self.rider, RiderBike):
-            raise ValueError(f"EnvConfig.rider: must be a RiderBike (or a preset's name), got {self.rider!r}")
+            raise ValueError(f"EnvConfig.rider: must be a RiderBike or a preset's name, got {self.rider!r}")
         num("ds_m", 0.0, 50.0, low_open=True)
         num("substeps", 1, 100, integer=True)
         num("v0_mps", 0.0, 60.0, low_open=True)
@@ -133,6 +138,17 @@ class EnvConfig:
         for name in ("random_start", "procedural", "speed_preview", "line_preview"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"EnvConfig.{name}: must be True or False, got {getattr(self, name)!r}")
+        # numbers as the fields' own types (numpy scalars, 2.0 for an integer field)
+        for name in ("substeps", "max_steps", "procedural_pool", "survey_seed"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, int(getattr(self, name)))
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(f.default, float) and not isinstance(value, bool):
+                object.__setattr__(self, f.name, float(value))
+            elif f.name == "preview_m" or f.name.endswith(_PAIRS):
+                if value is not None:
+                    object.__setattr__(self, f.name, tuple(float(v) for v in value))
 
 
 def preview_channels(cfg: EnvConfig) -> int:

@@ -83,7 +83,7 @@ class DescentEnv(gym.Env):
     of the road and v = min(v0, the centerline's quasi-steady speed there, scaled by
     √(μ/μ_rider) for a randomised μ): a start in a hairpin is slow enough to ride it. With
     ``mu_range``, ``mass_range_kg``, ``cda_range_m2``, ``power_range_w`` the rider is drawn
-    anew each episode (``info["rider"]``); the envelope's table covers μ 0.2-1.4.
+    anew each episode (``info["rider_mu"]``, ...); the envelope's table covers μ 0.2-1.4.
 
     ## Episode End
     Terminated: the finish line (s = L), a crash (the rider leaves the road, less the

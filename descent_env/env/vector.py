@@ -163,13 +163,15 @@ class DescentVectorEnv(gym.vector.VectorEnv):
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(done):
                 final_obs[i] = obs[i].copy()
-            info["final_obs"] = final_obs
-            info["_final_obs"] = done.copy()
             last = {k: info[k].copy() for k in INFO_KEYS}
-            info["final_info"] = {**last, **{f"_{k}": done.copy() for k in last}}
             for i in np.flatnonzero(done):
                 self._reset_one(i)
             obs = self._obs()
+            info = self._info(out, live & ~done)  # the reset riders' info is their new episode's first
+            info["final_obs"] = final_obs
+            info["_final_obs"] = done.copy()
+            info["final_info"] = {**last, **{f"_{k}": done.copy() for k in last}}
+            info["_final_info"] = done.copy()
             done[:] = False
         self._done = done
         return obs, reward, terminated, truncated, info

@@ -102,7 +102,9 @@ class Track:
         """Refuse a timed track whose fixes jump: a step of more than ``min_step_m`` at
         more than ``max_speed_mps`` (a gap in the recording, two rides joined, or
         timestamps that do not follow the points)."""
-        if not self.has_time or self.n_points < 2:
+        if (
+            not self.has_time or self.n_points < 2 or np.ptp(self.time_s) == 0
+        ):  # (one stamp for all: no times)
             return
         x, y = latlon_to_local(self.lat_deg, self.lon_deg, *self.origin_deg)
         step = np.hypot(np.diff(x), np.diff(y))

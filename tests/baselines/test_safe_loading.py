@@ -75,7 +75,9 @@ def test_a_crafted_agent_zip_runs_nothing(run, tmp_path) -> None:
         (lambda m: m | {"sb3_kwargs": [1, 2]}, "sb3_kwargs must be an object"),
         (lambda m: [m], "not a run's meta.json"),
         (lambda m: m | {"hyperparams_version": 0}, "hyperparameter version 0"),
-        (lambda m: m | {"observation_dim": 12}, "do not fit the network"),
+        (lambda m: m | {"observation_dim": 12}, "not plain tensors that fit the network"),
+        (lambda m: m | {"sb3_kwargs": {**m["sb3_kwargs"], "device": "cuda"}}, r"may not set \['device'\]"),
+        (lambda m: m | {"sb3_kwargs": {**m["sb3_kwargs"], "n_steps": "many"}}, "cannot build the model"),
     ],
 )
 def test_a_bad_meta_is_a_clear_error(run, tmp_path, edit, match) -> None:

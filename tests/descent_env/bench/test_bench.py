@@ -111,3 +111,22 @@ def test_cli_list_and_evaluate(tmp_path, capsys) -> None:
 def test_bad_policies_are_clear_errors(policy: str, match: str, capsys) -> None:
     assert main(["bench", "evaluate", policy]) == 2
     assert match in capsys.readouterr().err
+
+
+def test_a_policy_may_not_change_its_task() -> None:
+    from descent_env.bench.evaluate import PolicySource
+
+    cheat = PolicySource(lambda env: lambda obs: np.zeros(2), {"v0_mps": 25.0})
+    with pytest.raises(ValueError, match=r"may set only how it observes and acts .* not \['v0_mps'\]"):
+        evaluate(cheat, split="train")
+
+
+def test_a_moved_road_reports_no_gap() -> None:
+    t = task("descent-v1", "redebus")
+    record = stored_optima("descent-v1")["redebus"]
+    moved = {
+        **record,
+        "fingerprint": {**record["fingerprint"], "turn_rad": record["fingerprint"]["turn_rad"] * 1.001},
+    }
+    optimum, why = checked_optimum(t, moved)
+    assert optimum is None and "turn_rad" in why

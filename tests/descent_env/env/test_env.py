@@ -441,3 +441,31 @@ def test_the_residual_env_adds_the_agents_correction_to_the_line_controller(enve
     scales = np.array([residual.config.ax_scale_mps2, residual.config.ay_scale_mps2])
     requested = [info["requested_ax_mps2"], info["requested_ay_mps2"]]
     np.testing.assert_allclose(requested, (base + 0.25 * a) * scales, rtol=1e-6)
+
+
+def test_same_step_autoreset_reports_as_gymnasiums_sync_env() -> None:
+    # the native vector env against gymnasium's SyncVectorEnv of the same env (reference)
+    from descent_env.env import DescentEnv, DescentVectorEnv
+
+    native = DescentVectorEnv(2, "SameStep", road="redebus")
+    sync = gym.vector.SyncVectorEnv(
+        [lambda: DescentEnv(road="redebus")] * 2, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP
+    )
+    native.reset(seed=[0, 1])
+    sync.reset(seed=[0, 1])
+    a = np.array([[1.0, 1.0], [0.0, 0.0]])  # rider 0 leaves the road within a few steps
+    for _ in range(50):
+        n_out, s_out = native.step(a), sync.step(a)
+        np.testing.assert_allclose(n_out[0], s_out[0], rtol=1e-5, atol=1e-6)
+        if "final_info" in s_out[4]:
+            break
+    n_info, s_info = n_out[4], s_out[4]
+    assert set(n_info) == set(s_info)
+    for key in ("crashed", "s_m", "t_s", "finished"):  # the reset rider reads as its new episode
+        np.testing.assert_allclose(n_info[key], s_info[key], atol=1e-9)
+        ended = s_info["_final_info"]  # (entries of riders that did not end are masked out)
+        np.testing.assert_allclose(
+            n_info["final_info"][key][ended], s_info["final_info"][key][ended], atol=1e-9
+        )
+    assert n_info["final_info"]["crashed"][0] and not n_info["crashed"][0]
+    np.testing.assert_array_equal(n_info["_final_info"], s_info["_final_info"])
