@@ -97,7 +97,7 @@ SUITES: dict[str, tuple[Task, ...]] = {
         Task(
             "procedural",
             TRAIN,
-            "l218-like",
+            "procedural",  # (no bundled road: a new one each episode)
             "procedural descents (EnvConfig.procedural_* ranges), a new one every episode",
             conditions=(("procedural", True),),
             has_optimum=False,
