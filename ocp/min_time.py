@@ -25,8 +25,8 @@ import casadi as ca
 import numpy as np
 
 from descent_env.envelope.query import Envelope
+from descent_env.errors import check_number
 from descent_env.physics import dynamics as dyn
-from descent_env.physics.loads import Loads
 from descent_env.physics.params import GRAVITY_MPS2, RiderBike
 from descent_env.planning.qss import QssProfile, qss_profile
 from descent_env.road.ribbon import Road
@@ -108,13 +108,9 @@ class OcpOptions:
             return ValueError(f"OcpOptions.{name}: {why}, got {getattr(self, name)!r}")
 
         def number(name: str, low: float, high: float, optional: bool = True, low_open: bool = False) -> None:
-            v = getattr(self, name)
-            if v is None and optional:
-                return
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise bad(name, "must be a finite number")
-            if v < low or v > high or (low_open and v == low):
-                raise bad(name, f"must lie in {'(' if low_open else '['}{low:g}, {high:g}]")
+            check_number(
+                f"OcpOptions.{name}", getattr(self, name), low, high, optional=optional, low_open=low_open
+            )
 
         if self.nodes is not None and (isinstance(self.nodes, bool) or not isinstance(self.nodes, int)):
             raise bad("nodes", "must be an integer")
@@ -189,17 +185,8 @@ def check_problem(road: Road, s: np.ndarray, options: OcpOptions, envelope: Enve
         raise ValueError(
             f"OCP: n_end_m = {options.n_end_m} lies off the usable road [{-wr[-1]:.2f}, {wl[-1]:.2f}] m"
         )
-    if options.v_end_mps is not None and not (options.v_min_mps <= options.v_end_mps <= options.v_max_mps):
-        raise ValueError(
-            f"OCP: v_end_mps = {options.v_end_mps} lies outside [{options.v_min_mps}, {options.v_max_mps}]"
-        )
-    if envelope is not None:  # the margin must leave some envelope: its room on a level road
-        room = envelope.margin_room_mps2(Loads(v_mps=10.0))
-        if options.gg_margin_mps2 >= room:
-            raise ValueError(
-                f"OCP: gg_margin_mps2 {options.gg_margin_mps2:g} leaves nothing of the envelope, whose "
-                f"smallest radius is {room:.2f} m/s² on a level road"
-            )
+    if envelope is not None:
+        envelope.check_margin(options.gg_margin_mps2, "OCP")
     # a grid step must resolve the tightest bend: at most 30° of it (h κ ≤ π/6), the bends
     # found on the road's own grid (a coarse OCP grid could step over them)
     inside = road.s_m[(road.s_m >= s[0]) & (road.s_m <= s[-1])]

@@ -12,8 +12,6 @@ from descent_env.env import episodes
 from descent_env.env.config import OBS_BOUND, EnvConfig, preview_channels, step_cap
 from descent_env.env.core import _extras, _with_base, advance, info_arrays, line_plan, observe, qss_speed
 from descent_env.envelope.query import Envelope
-from descent_env.physics.loads import Loads
-from descent_env.physics.params import preset
 from descent_env.road.bundled import load_road
 from descent_env.road.ribbon import Road
 from descent_env.road.survey import surveyed_road
@@ -127,8 +125,6 @@ class DescentEnv(gym.Env):
         self.render_mode = render_mode
         self._view = None
         self._trail: list[np.ndarray] = []
-        if isinstance(kwargs.get("rider"), str):
-            kwargs["rider"] = preset(kwargs["rider"])
         self.config = cfg = replace(EnvConfig(), **kwargs)
         self.road: Road = episodes.procedural(0, cfg, pooled=False) if cfg.procedural else load_road(cfg.road)
         if cfg.survey_noise_m and cfg.procedural:
@@ -180,12 +176,7 @@ class DescentEnv(gym.Env):
             raise ValueError(
                 f"DescentEnv: lateral margins 2 x {cfg.lateral_margin_m} m are wider than the road"
             )
-        room = self.base_envelope.margin_room_mps2(Loads(v_mps=10.0))
-        if cfg.gg_margin_mps2 >= room:
-            raise ValueError(
-                f"DescentEnv: gg_margin_mps2 {cfg.gg_margin_mps2:g} leaves nothing of the envelope "
-                f"(its smallest radius is {room:.2f} m/s² on a level road)"
-            )
+        self.base_envelope.check_margin(cfg.gg_margin_mps2, "DescentEnv")
         wl, wr = road.width_left_m[0] - cfg.lateral_margin_m, road.width_right_m[0] - cfg.lateral_margin_m
         if not -wr <= cfg.n0_m <= wl:
             raise ValueError(

@@ -309,6 +309,16 @@ class Envelope:
         out = kernels.radius_many(*(a.flatten() for a in arrays), float(margin_mps2), coef, grid, par)
         return out.reshape(arrays[0].shape)
 
+    def check_margin(self, margin_mps2: float, where: str) -> None:
+        """Refuse a safety margin that leaves nothing of the envelope: at least its
+        smallest radius on a level road at 10 m/s (:meth:`margin_room_mps2`)."""
+        room = self.margin_room_mps2(Loads(v_mps=10.0))
+        if margin_mps2 >= room:
+            raise ValueError(
+                f"{where}: gg_margin_mps2 {margin_mps2:g} leaves nothing of the envelope, whose "
+                f"smallest radius is {room:.2f} m/s² on a level road"
+            )
+
     def margin_room_mps2(self, loads: Loads, mu: Any = None) -> float:
         """The largest safety margin δ the envelope has room for under ``loads`` (scalar):
         its smallest radius about the interior point, ρ_min ν (m/s²). A margin as large

@@ -81,8 +81,8 @@ class Track:
         ok = np.isfinite(self.ele_m)
         if ok.all() or not ok.any():
             return self
-        x, y = latlon_to_local(self.lat_deg, self.lon_deg, *self.origin_deg)
-        d = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+        plan = np.diff(self.xyz()[:, :2], axis=0)
+        d = np.concatenate([[0.0], np.cumsum(np.hypot(*plan.T))])
         good = np.flatnonzero(ok)
         for i in np.flatnonzero(~ok & np.r_[True, ok[:-1]]):  # the first point of each missing run
             j = i + int(np.argmax(ok[i:])) if ok[i:].any() else len(ok)
@@ -106,8 +106,7 @@ class Track:
             not self.has_time or self.n_points < 2 or np.ptp(self.time_s) == 0
         ):  # (one stamp for all: no times)
             return
-        x, y = latlon_to_local(self.lat_deg, self.lon_deg, *self.origin_deg)
-        step = np.hypot(np.diff(x), np.diff(y))
+        step = np.hypot(*np.diff(self.xyz()[:, :2], axis=0).T)
         dt = np.diff(self.time_s)
         fast = (step > min_step_m) & (step > max_speed_mps * np.maximum(dt, 0.0))
         if fast.any():
