@@ -16,6 +16,10 @@ Specs for :func:`make_controller` (and the CLI's ``--controller``):
 - ``ocp-open`` / ``ocp-open:SOL.npz``: the bare optimum (or a saved one), open loop;
 - ``ocp-resolve``: the OCP re-solved for the rider of each episode (its true μ, mass, ...)
   with the replay margins, replayed with feedback: a planner that knew the conditions;
+- ``mpc`` / ``mpc:HORIZON_M`` / ``mpc:FIELD=VALUE,...``: model-predictive control, the OCP
+  re-solved over a horizon ahead (default 150 m) from the measured state, for the env's
+  nominal rider (:class:`ocp.mpc.MpcController`; fields of :class:`ocp.mpc.MpcOptions`);
+  ``mpc-adaptive[:...]``: the same with μ estimated from the observed envelope reach;
 - ``sb3:MODEL`` (a run folder or its ``.zip``): a trained policy, deterministic.
 """
 
@@ -119,7 +123,9 @@ def env_for(spec: str, **env_kwargs: Any) -> DescentEnv:
     return DescentEnv(**env_kwargs)
 
 
-SPEC_HELP = "heuristic | line[:DELTA] | ocp[:SOL.npz] | ocp-open[:SOL.npz] | ocp-resolve | sb3:RUN"
+SPEC_HELP = ("heuristic | line[:DELTA] | ocp[:SOL.npz] | ocp-open[:SOL.npz] | ocp-resolve | "
+             "mpc[:HORIZON_M] | mpc-adaptive[:HORIZON_M] | sb3:RUN")  # fmt: skip
+KINDS = ("heuristic", "line", "ocp", "ocp-open", "ocp-resolve", "mpc", "mpc-adaptive", "sb3")
 
 
 def check_spec(spec: str) -> None:
@@ -140,6 +146,13 @@ def check_spec(spec: str) -> None:
         from baselines.train import run_meta
 
         run_meta(arg)  # the run folder or model and its meta.json, or a clear error
+    elif kind in ("mpc", "mpc-adaptive"):
+        from ocp.mpc import options_from_spec
+
+        try:
+            options_from_spec(arg)
+        except ValueError as e:
+            raise ValueError(f"controller {spec!r}: {e}") from None
     elif not ((kind in ("heuristic", "ocp-resolve", "line", "ocp", "ocp-open")) and not arg):
         raise ValueError(f"unknown controller {spec!r}; use {SPEC_HELP}")
 
@@ -176,6 +189,11 @@ def make_controller(spec: str, env: DescentEnv):
         return Replay(env, sol, open_loop=not closed)
     if kind == "ocp-resolve" and not arg:
         return Resolve(env)
+    if kind in ("mpc", "mpc-adaptive"):
+        from ocp.mpc import MpcController, options_from_spec
+
+        check_spec(spec)
+        return MpcController(env, options_from_spec(arg, adaptive=kind == "mpc-adaptive"))
     if kind == "sb3" and arg:
         return Policy(env, arg)
     raise ValueError(f"unknown controller {spec!r}; use {SPEC_HELP}")
@@ -188,7 +206,7 @@ def policy_source(spec: str):
     from descent_env.bench.evaluate import PolicySource
 
     kind, _, arg = spec.partition(":")
-    if kind not in ("heuristic", "line", "ocp", "ocp-open", "ocp-resolve", "sb3"):
+    if kind not in KINDS:
         path = Path(spec)
         if not (path.is_dir() or path.suffix == ".zip"):
             return None

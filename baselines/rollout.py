@@ -12,7 +12,8 @@ def rollout(env: DescentEnv, controller, episodes: int = 1, seed: int = 0, trace
     """``episodes`` episodes seeded ``seed, seed + 1, ...``; one dict each: ``time_s``,
     ``return``, ``finished``, ``crashed``, ``stalled``, ``clip_share`` (share of steps whose
     request the envelope clipped), ``max_abs_ay_mps2``, ``braking_share`` (share of the
-    distance with applied a_x < −0.1 m/s²), ``mu`` (the episode's friction) and, with
+    distance with applied a_x < −0.1 m/s²), ``mu`` (the episode's friction), a
+    controller's own figures (its ``stats()``: the MPC's solve times and counts) and, with
     ``trace``, arrays ``s_m, n_m, v_mps, ax_mps2, ay_mps2, usage``."""
     if episodes < 1:
         raise ValueError(f"rollout: episodes must be >= 1, got {episodes}")
@@ -52,6 +53,8 @@ def rollout(env: DescentEnv, controller, episodes: int = 1, seed: int = 0, trace
             "mu": float(env.envelope.rider.mu),
             "s_end_m": float(s[-1]),
         }
+        if hasattr(controller, "stats"):
+            row.update(controller.stats())
         if trace:
             row["trace"] = {
                 "s_m": np.asarray(s[1:]),
@@ -65,11 +68,21 @@ def rollout(env: DescentEnv, controller, episodes: int = 1, seed: int = 0, trace
     return rows
 
 
+#: How :func:`summarise` pools a controller's per-episode figures over the episodes.
+POOLED = {"solve_ms_median": np.median, "solve_ms_p95": np.max, "solve_ms_max": np.max,
+          "realtime_factor_p95": np.min, "solves": np.sum, "late_solves": np.sum, "failed_solves": np.sum,
+          "fallback_steps": np.sum}  # fmt: skip
+
+
 def summarise(rows: list[dict]) -> dict:
     """``mean_time_s`` over the finished episodes (None if none), ``finish_rate``, rates
-    of crashes and stalls, mean clip share."""
+    of crashes and stalls, mean clip share; a controller's figures (:data:`POOLED`: the
+    median of the episodes' median solve times, the worst p95 and maximum, the lowest
+    real-time factor, the sums of the counts)."""
     finished = [r["time_s"] for r in rows if r["finished"]]
+    pooled = {k: f([r[k] for r in rows]).item() for k, f in POOLED.items() if all(k in r for r in rows)}
     return {
+        **pooled,
         "episodes": len(rows),
         "finish_rate": len(finished) / len(rows),
         "crash_rate": sum(r["crashed"] for r in rows) / len(rows),

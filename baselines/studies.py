@@ -72,6 +72,16 @@ def _write(rows: list[dict], folder: Path, name: str) -> list[Path]:
     return [folder / f"{name}.csv", folder / f"{name}.json"]
 
 
+def mpc_planned_at(spec: str, plan_mu: float) -> str:
+    """An ``mpc`` spec with its model at ``plan_mu`` (the env's rider is the true one here)."""
+    kind, _, arg = spec.partition(":")
+    if kind != "mpc" or "model_mu=" in arg:
+        return spec
+    if arg and "=" not in arg:
+        arg = f"horizon_m={arg}"
+    return f"mpc:{arg + ',' if arg else ''}model_mu={plan_mu:g}"
+
+
 # ---------------------------------------------------------------------- studies
 def margins_study(
     road: str,
@@ -131,8 +141,9 @@ def robustness_study(
     rate and time loss against the OCP re-solved with the true μ.
 
     ``controllers`` maps a label to a spec; the specs ``ocp-open`` and ``ocp`` are planned
-    at ``plan_mu`` here (saved to ``out``), ``ocp-resolve`` re-plans at the true μ. The
-    reference is the bare optimum at the true μ.
+    at ``plan_mu`` here (saved to ``out``), ``ocp-resolve`` re-plans at the true μ, ``mpc``
+    plans at ``plan_mu`` (unless its spec sets ``model_mu``), ``mpc-adaptive`` at the μ it
+    estimates. The reference is the bare optimum at the true μ.
     ``preview_noise`` adds noise on the road preview (for agents). ``survey_noise_m``: noisy
     road data, each controller riding the true road with a GPS survey of it as its map
     (``EnvConfig.survey_noise_m``: the agents' preview, the OCP controllers' plans), one
@@ -160,7 +171,7 @@ def robustness_study(
             )
             plans[spec] = solve_for_env(plan_env, margins=margins).save(folder / f"{name}.npz")
         for label, spec in controllers.items():
-            specs[label, sd] = f"{spec}:{plans[spec]}" if spec in plans else spec
+            specs[label, sd] = f"{spec}:{plans[spec]}" if spec in plans else mpc_planned_at(spec, plan_mu)
     kw = {mu: {"road": road, **_rider_kwargs(replace(rider, mu=mu))} for mu in mus}
     reference = executor.map(ocp_task, [{"env_kwargs": kw[mu]} for mu in mus])
     tasks = [

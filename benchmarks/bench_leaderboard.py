@@ -20,7 +20,7 @@ from descent_env.bench.evaluate import evaluate, write_report
 from descent_env.bench.suite import DEFAULT_SUITE, tasks
 from descent_env.files import write_atomic
 
-DEFAULT_POLICIES = ("heuristic", "line", "line:0.5", "ocp")
+DEFAULT_POLICIES = ("heuristic", "line", "line:0.5", "ocp", "mpc")
 
 
 def table(results: list[dict]) -> str:

@@ -40,7 +40,9 @@ def check_number(
     if value is None and optional:
         return
     kind = "an integer" if integer else "a finite number"
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral if integer else numbers.Real):
+    if isinstance(value, bool):
+        raise ValueError(f"{where}: must be {kind}, got {value!r}")
+    if not isinstance(value, numbers.Integral if integer else numbers.Real):
         if not (integer and isinstance(value, numbers.Real) and float(value).is_integer()):
             raise ValueError(f"{where}: must be {kind}, got {value!r}")
     if not math.isfinite(value):

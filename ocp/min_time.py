@@ -316,8 +316,21 @@ def _nlp(env: Envelope, n_nodes: int, options: OcpOptions, road: np.ndarray) -> 
     return _NLPS[key], True
 
 
+def parametric_nlp(
+    envelope: Envelope, n_nodes: int, margin_mps2: float, max_iter: int, tol: float,
+    ipopt: dict | None = None, rate_weight: float = OcpOptions.control_rate_weight,
+) -> ca.Function:  # fmt: skip
+    """The OCP on ``n_nodes`` nodes as one parametric NLP, built once and solved many times
+    (the MPC's horizon): x = (n, χ, v/V_SCALE, a_x/g, a_y/g), each over the nodes; p = the
+    road (each of :data:`ROAD_PARAMETERS` over the nodes, then the node spacings); g = the
+    defects of n, χ and v² per interval, then the envelope's shape and power gauges per
+    node (≤ 0). The start, end and lateral bounds are the solver's lbx/ubx."""
+    return _build_nlp(envelope, n_nodes, margin_mps2, rate_weight, max_iter, tol, False,
+                      ca.SX.sym("p", (len(ROAD_PARAMETERS) + 1) * n_nodes - 1), ipopt)  # fmt: skip
+
+
 def _build_nlp(env: Envelope, n_nodes: int, margin_mps2: float, rate_weight: float, max_iter: int, tol: float,
-               verbose: bool, p: ca.SX | ca.DM) -> ca.Function:  # fmt: skip
+               verbose: bool, p: ca.SX | ca.DM, ipopt: dict | None = None) -> ca.Function:  # fmt: skip
     """The NLP on ``n_nodes`` nodes on the road p = (:data:`ROAD_PARAMETERS` at the nodes,
     the node spacings): numbers, or a symbol (then the NLP's parameter).
 
@@ -326,7 +339,8 @@ def _build_nlp(env: Envelope, n_nodes: int, margin_mps2: float, rate_weight: flo
     the small function once, so building 1,000 nodes takes 0.1 s instead of 1.9 s, for
     IPOPT evaluations about 1.7 times slower (l218-like: 1.4 s in all instead of 2.7 s).
     With a symbol (windows: built once, solved many times) the map is inlined into SX,
-    slower to build and fastest to evaluate."""
+    slower to build and fastest to evaluate. ``ipopt``: more IPOPT options (e.g. the MPC's
+    warm start)."""
     x5, p_node = ca.SX.sym("x", 5), ca.SX.sym("p", len(ROAD_PARAMETERS))
     n, chi, v, ax, ay = x5[0], x5[1], x5[2] * V_SCALE, x5[3] * A_SCALE, x5[4] * A_SCALE
     (dn, dchi, dv, dt), (gx, gy, gz, az) = node_dynamics(n, chi, v, ax, ay, p_node)
@@ -376,6 +390,7 @@ def _build_nlp(env: Envelope, n_nodes: int, margin_mps2: float, rate_weight: flo
             "ipopt.max_iter": max_iter,
             "ipopt.tol": tol,
             "ipopt.mu_strategy": "adaptive",
+            **{f"ipopt.{k}": value for k, value in (ipopt or {}).items()},
         },
     )
 

@@ -40,8 +40,9 @@ class EnvConfig:
     lateral_margin_m: float = 0.0
     stall_mps: float = 1.0
     slow_reference_mps: float = 2.0  # ending early costs the time still to go at this speed
-    # × that penalty: below 1 it survives reward normalisation + clipping (a lump of −900
-    # clipped to −10 no longer says how far short the rider ended); 0 drops it
+    # × that penalty (a lump of −900 is cut by reward normalisation + a ±10 clip); below
+    # slow_reference_mps / the ride's mean speed (~0.12) a crash is cheaper than riding on:
+    # at 0.01 PPO learns to crash at once (docs/BENCHMARK.md); 0 drops it
     crash_penalty_scale: float = 1.0
     max_steps: int | None = None  # default: 4 × the road's steps
     # domain randomisation per episode: (low, high) ranges, None keeps the rider's value

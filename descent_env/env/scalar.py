@@ -61,8 +61,10 @@ class DescentEnv(gym.Env):
     ## Rewards
     −Δt (s) per step, so an episode's return is minus its time. Ending early never pays:
     a crash or a stall adds −(distance still to go) / ``slow_reference_mps`` (2 m/s, far
-    slower than any finish), times ``crash_penalty_scale`` (default 1; e.g. 0.01 keeps a
-    crash's size through ``NormalizeReward`` and a ±10 clip, docs/BENCHMARK.md).
+    slower than any finish), times ``crash_penalty_scale`` (default 1). Below
+    ``slow_reference_mps`` / (the ride's mean speed), about 0.12 on l218-like, a crash
+    costs less than riding on and ending early pays: at 0.01 PPO learned to crash at once
+    (docs/BENCHMARK.md, where 0.25 did no harm).
     ``info["reward_time"]`` and ``info["reward_penalty"]`` hold the two parts.
 
     ``procedural=True`` draws a new random descent (``procedural_road``) every episode from

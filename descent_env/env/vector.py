@@ -35,17 +35,27 @@ class DescentVectorEnv(gym.vector.VectorEnv):
     an episode resets the rider at once, returns the next episode's first observation, and
     puts the last one in ``info["final_obs"]`` and its info in ``info["final_info"]`` (as
     gymnasium's sync vector env does). Randomised μ is per rider; mass, C_dA and power ranges are
-    not supported here yet. ``info["s_m"]`` is along the joined road for a pool."""
+    not supported here yet. ``info["s_m"]`` is along the joined road for a pool.
+    ``render_mode="rgb_array"``: ``render()`` returns a tuple of each rider's frame, the
+    scalar env's plan view of its own road and trail (as gymnasium's sync vector env
+    returns its sub-envs' frames: ``gymnasium.wrappers.vector.RecordVideo`` tiles them),
+    ``metadata["render_fps"]`` the scalar env's."""
 
-    metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP, "render_modes": []}
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"]}
 
     def __init__(self, num_envs: int = 8, autoreset_mode: gym.vector.AutoresetMode | str = "NextStep",
-                 **kwargs: Any) -> None:  # fmt: skip
+                 render_mode: str | None = None, **kwargs: Any) -> None:  # fmt: skip
         self.autoreset_mode = gym.vector.AutoresetMode(autoreset_mode)
         if self.autoreset_mode == gym.vector.AutoresetMode.DISABLED:
             raise ValueError("DescentVectorEnv: autoreset_mode must be NextStep or SameStep")
-        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
-        self.single = DescentEnv(**kwargs)
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"DescentVectorEnv: render_mode {render_mode!r}; choose from {self.metadata['render_modes']}"
+            )
+        self.render_mode = render_mode
+        self.single = DescentEnv(render_mode=render_mode, **kwargs)
+        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode,
+                         "render_fps": self.single.metadata["render_fps"]}  # fmt: skip
         cfg = self.single.config
         if cfg.procedural and not cfg.procedural_pool:
             raise ValueError(
@@ -88,6 +98,9 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         self._max_steps = np.full(n, self.single.max_steps)
         self._steps = np.zeros(n, dtype=int)
         self._done = np.zeros(n, dtype=bool)
+        self._road_of = np.zeros(n, dtype=int)  # each rider's pool road (0 on one road)
+        self._trails: list[list[np.ndarray]] = [[] for _ in range(n)]
+        self._views: dict[int, Any] = {}  # a plan view per road drawn (rgb_array)
 
     def _joined(self, roads: list[Road], values) -> np.ndarray:
         """``values(road)`` (nodes, C) of each pool road, on its stretch of the joined grid."""
@@ -101,6 +114,7 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         cfg, rng = self.config, self._rngs[i]
         if cfg.procedural:  # the pool's road this rider draws, as DescentEnv.reset draws it
             k = episodes.draw_pool_road(rng, cfg, self.single._named_pool)
+            self._road_of[i] = k
             self._start[i], self._end[i] = self._starts[k], self._ends[k]
             self._max_steps[i] = step_cap(cfg, self._end[i] - self._start[i])
         length = self._end[i] - self._start[i]
@@ -113,6 +127,8 @@ class DescentVectorEnv(gym.vector.VectorEnv):
             road = self._pool_roads[k] if cfg.procedural else self.road
             v0 = episodes.safe_start(road, self.envelope, cfg, self._s[i] - self._start[i], self._mu[i])
         self._y[i] = (cfg.n0_m, 0.0, v0, 0.0)
+        if self.render_mode is not None:
+            self._trails[i] = [self._world(i)]
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:
@@ -157,6 +173,9 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         done = terminated | truncated
         info = self._info(out, live)
         obs = self._obs()
+        if self.render_mode is not None:
+            for i in np.flatnonzero(live):
+                self._trails[i].append(self._world(i))
         if self.autoreset_mode == gym.vector.AutoresetMode.SAME_STEP and done.any():
             # the episode's last observation and info under "final_obs" / "final_info" (with
             # their "_" masks, as gymnasium's sync vector env), the next episode's first in obs
@@ -175,6 +194,41 @@ class DescentVectorEnv(gym.vector.VectorEnv):
             done[:] = False
         self._done = done
         return obs, reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------ rendering
+    def _rider_road(self, i: int) -> Road:
+        return self._pool_roads[self._road_of[i]] if self.config.procedural else self.road
+
+    def _world(self, i: int) -> np.ndarray:
+        """Rider i's plan position on its own road."""
+        road = self._rider_road(i)
+        return road.world(road.s_m[0] + self._s[i] - self._start[i], self._y[i, 0])[:2]
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """``rgb_array``: each rider's (H, W, 3) uint8 plan view (see the class docstring)."""
+        if self.render_mode is None:
+            return None
+        from descent_env.env.render import EnvView
+
+        frames = []
+        for i in range(self.num_envs):
+            k = int(self._road_of[i])
+            if k not in self._views:
+                self._views[k] = EnvView(self._rider_road(i))
+            trail = np.array(self._trails[i]) if self._trails[i] else self._world(i)[None, :]
+            frames.append(self._views[k].draw(trail, float(self._y[i, 2]), float(self._y[i, 3])))
+        return tuple(frames)
+
+    def close(self, **kwargs: Any) -> None:
+        for view in self._views.values():
+            view.close()
+        self._views = {}
+        self.single.close()
+        super().close(**kwargs)
+
+    def __getstate__(self) -> dict:
+        """Pickled and deep-copied without the figures (rebuilt at the next render)."""
+        return {**self.__dict__, "_views": {}}
 
     def _info(self, out: dict[str, np.ndarray] | None, live: np.ndarray | None) -> dict[str, np.ndarray]:
         """The riders' infos by the scalar env's keys (arrays), each with its ``_key`` mask

@@ -15,15 +15,25 @@ def plan_columns(plan) -> np.ndarray:
     return np.column_stack([np.asarray(getattr(plan, f), dtype=float) for f in PLAN_FIELDS])
 
 
-def tracking_accel(s_grid: np.ndarray, plan: np.ndarray, at_m: np.ndarray, y: np.ndarray,
-                   n_target: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+def tracking_accel(
+    s_grid: np.ndarray, plan: np.ndarray, at_m: np.ndarray, y: np.ndarray, n_target: np.ndarray | None = None,
+    states_at_m: np.ndarray | None = None,
+) -> np.ndarray:  # fmt: skip
     """(a_x, a_y) in m/s², (N, 2), of riders in states y (N, 4) = (n, χ, v, t) holding the
     plan's controls at ``at_m`` (N,): a_x* + k_v (v* − v) and a_y* + v² k_χ ((χ* − k_n
     (n − n*)) − χ) (from dχ/ds ≈ a_y/v² − Ω_z, dn/ds ≈ χ). ``n_target``: the offsets to
-    steer to at the grid nodes (default the plan's own)."""
-    i = np.clip(np.searchsorted(s_grid, at_m, side="right") - 1, 0, len(s_grid) - 2)
-    w = np.clip((at_m - s_grid[i]) / (s_grid[i + 1] - s_grid[i]), 0.0, 1.0)[:, None]
-    n_t, chi_t, v_t, ax_t, ay_t = ((1 - w) * plan[i] + w * plan[i + 1]).T  # (np.interp, row-wise)
+    steer to at the grid nodes (default the plan's own); ``states_at_m``: where the plan's
+    states are read (default ``at_m``; the MPC reads them where the rider is, its plan
+    starting from the rider's state)."""
+
+    def row(at: np.ndarray) -> np.ndarray:  # the plan at ``at`` (np.interp, row-wise)
+        i = np.clip(np.searchsorted(s_grid, at, side="right") - 1, 0, len(s_grid) - 2)
+        w = np.clip((at - s_grid[i]) / (s_grid[i + 1] - s_grid[i]), 0.0, 1.0)[:, None]
+        return ((1 - w) * plan[i] + w * plan[i + 1]).T
+
+    n_t, chi_t, v_t, ax_t, ay_t = row(at_m)
+    if states_at_m is not None:
+        n_t, chi_t, v_t = row(states_at_m)[:3]
     if n_target is not None:
         n_t = np.interp(at_m, s_grid, n_target)
     n, chi, v = y[:, 0], y[:, 1], y[:, 2]

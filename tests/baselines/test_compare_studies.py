@@ -102,6 +102,19 @@ def test_robustness_against_the_true_friction(tmp_path) -> None:
     assert (tmp_path / "robustness.png").exists()
 
 
+def test_robustness_plans_the_mpc_at_the_planning_mu() -> None:
+    # the env's rider is the true one in the study: an mpc spec must be told the plan's μ
+    from baselines.controllers import check_spec
+    from baselines.studies import mpc_planned_at
+
+    for spec, want in (("mpc", "mpc:model_mu=0.75"), ("mpc:200", "mpc:horizon_m=200,model_mu=0.75"),
+                       ("mpc:replan_every=1", "mpc:replan_every=1,model_mu=0.75"),
+                       ("mpc:model_mu=0.6", "mpc:model_mu=0.6"), ("mpc-adaptive", "mpc-adaptive"),
+                       ("line", "line")):  # fmt: skip
+        assert mpc_planned_at(spec, 0.75) == want
+        check_spec(want)
+
+
 def test_local_processes_and_ray_give_the_serial_results() -> None:
     tasks = [{"env_kwargs": {"road": "redebus"}, "controller": "heuristic", "seed": k} for k in range(2)]
     serial = LocalExecutor(1).map(rollout_task, tasks)

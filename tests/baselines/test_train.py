@@ -87,7 +87,7 @@ def test_bad_models_and_algorithms(ppo_run, tmp_path) -> None:
     with pytest.raises(ValueError, match="unknown algorithm 'a2c'"):
         train("redebus", "a2c", 10, 0, tmp_path / "x")
     with pytest.raises(ValueError, match="unknown controller"):
-        make_controller("mpc", other_layout)
+        make_controller("bogus", other_layout)
 
 
 def test_train_cli_rejects_an_unknown_algorithm(tmp_path, capsys) -> None:

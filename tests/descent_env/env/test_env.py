@@ -284,6 +284,33 @@ def test_rgb_array_render(envelopes) -> None:
     check_env(make(render_mode="rgb_array").unwrapped)
 
 
+def test_native_vector_render_gives_each_riders_scalar_frame_and_pickles(envelopes) -> None:
+    # rider i of the vector env is a DescentEnv seeded seed + i: its frame is that env's frame
+    from descent_env.env import DescentEnv, DescentVectorEnv
+
+    pool = {"procedural": True, "procedural_pool": 3, "procedural_length_m": 400.0}
+    vec = DescentVectorEnv(num_envs=2, render_mode="rgb_array", **pool)
+    singles = [DescentEnv(render_mode="rgb_array", **pool) for _ in range(2)]
+    vec.reset(seed=5)
+    for i, env in enumerate(singles):
+        env.reset(seed=5 + i)
+    action = np.array([0.2, 0.0], dtype=np.float32)
+    for _ in range(12):
+        vec.step(np.tile(action, (2, 1)))
+        for env in singles:
+            env.step(action)
+    frames = vec.render()
+    assert len(frames) == 2 and vec.metadata["render_fps"] == singles[0].metadata["render_fps"]
+    for frame, env in zip(frames, singles, strict=True):
+        np.testing.assert_array_equal(frame, env.render())
+    assert (frames[0] != frames[1]).any()
+    copy = pickle.loads(pickle.dumps(vec))  # the figures stay behind
+    assert len(copy.render()) == 2
+    with pytest.raises(ValueError, match="render_mode"):
+        DescentVectorEnv(num_envs=2, render_mode="human")
+    vec.close()
+
+
 def test_procedural_roads_are_seeded_and_plausible(envelopes) -> None:
     from descent_env.road.synthetic import procedural_road
 
