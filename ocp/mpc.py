@@ -4,10 +4,11 @@ rider model), the start of its plan applied with the replay's light feedback, re
 every few steps from the previous plan shifted (IPOPT warm-started with its multipliers).
 
 The horizon's end is bounded by the map's quasi-steady speed along its minimum-curvature
-line there (as the line planner's profile, for the model's μ and with the MPC's margins):
-a plan never runs into a bend beyond the horizon faster than it can brake for it. A solve that
-fails, or that takes longer than the ride until the next re-plan (late: in a rider's real
-time its plan would not be there yet), is not used: the previous plan goes on, shifted,
+line there (as the line planner's profile, for the model's μ and with the MPC's margins),
+so that a plan does not run into a bend beyond the horizon faster than it can brake for it
+(an approximation: that speed is the quasi-steady one along that line). A solve that
+fails, or (with ``realtime``) takes longer than the ride until the next re-plan (late: in a
+rider's real time its plan would not be there yet), is not used: the previous plan goes on, shifted,
 over the first half of its horizon; beyond, the centerline law takes over
 (:class:`~descent_env.controllers.heuristic.CenterlineController`: back to the centerline,
 braking to a cautious curvature speed) until a solve succeeds again. All are counted.
@@ -34,12 +35,13 @@ from descent_env.physics.loads import Loads
 from descent_env.physics.params import GRAVITY_MPS2
 from descent_env.planning.qss import qss_profile
 from descent_env.planning.tracking import tracking_accel
-from ocp.min_time import A_SCALE, CHI_MAX_RAD, ROAD_PARAMETERS, V_SCALE, parametric_nlp
+from ocp.min_time import A_SCALE, CHI_MAX_RAD, MAX_TURN_PER_STEP_RAD, ROAD_PARAMETERS, V_SCALE, parametric_nlp
 
 #: How far into its horizon an old plan is ridden when new ones fail: its end (free, with
 #: no terminal state but the speed bound) is no guide.
 TRUSTED_SHARE = 0.5
 MU_STEP = 0.01  # the adaptive model's μ is rounded to this (one NLP built per value)
+_clock = time.perf_counter  # a solve's wall time (tests replace it)
 
 
 @dataclass(frozen=True)
@@ -80,6 +82,9 @@ class MpcOptions:
         check_number("MpcOptions.lateral_margin_m", self.lateral_margin_m, 0.0, 10.0)
         check_number("MpcOptions.tol", self.tol, 0.0, 1.0, low_open=True)
         check_number("MpcOptions.model_mu", self.model_mu, 0.05, 2.0, optional=True)
+        for name in ("realtime", "adaptive"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"MpcOptions.{name}: must be True or False, got {getattr(self, name)!r}")
 
     @property
     def nodes(self) -> int:
@@ -151,6 +156,13 @@ class MpcController:
         env = self.env
         if env.map_road is not self._road:
             self._road, self._terminals = env.map_road, {}
+            turn = float(np.abs(env.map_road.omega_z).max()) * self.options.spacing_m
+            if turn > MAX_TURN_PER_STEP_RAD:
+                raise ValueError(
+                    f"MpcOptions.spacing_m: {self.options.spacing_m:g} m steps over {env.map_road.name}'s "
+                    f"tightest bend (radius {self.options.spacing_m / turn:.1f} m; at most "
+                    f"{MAX_TURN_PER_STEP_RAD * self.options.spacing_m / turn:.2f} m: 30° of it a step)"
+                )
         opts = self.options
         self._mu = None if opts.adaptive else float(opts.model_mu or self.env.config.rider.mu)
         self._plan = None  # (s grid, columns (nodes, 5), x, lam_x, lam_g)
@@ -197,7 +209,7 @@ class MpcController:
             self._replan()
         self._steps += 1
         at = np.array([env.s_m + 0.5 * cfg.ds_m])
-        if self._plan is None or at[0] > self._trusted_to:
+        if self._plan is None or (at[0] > self._trusted_to and not self._to_finish):
             self.fallback_steps += 1
             return self._fallback(obs)
         s_grid, columns = self._plan[:2]
@@ -220,19 +232,16 @@ class MpcController:
         self._mu = round(round(mu / MU_STEP) * MU_STEP, 6)
 
     def _nlp(self):
-        mu = self._mu
-        if mu not in self._nlps:
-            rider = replace(self.env.config.rider, mu=mu)
+        """The NLP for the model's μ (IPOPT with the warm-start settings: at the first solve
+        of an episode too, from the line plan; the cold defaults failed more there)."""
+        key = self._mu
+        if key not in self._nlps:
+            rider = replace(self.env.config.rider, mu=self._mu)
             envelope = self.env.base_envelope.with_rider(rider).rounded(2.0)
-            self._nlps[mu] = parametric_nlp(
-                envelope,
-                self.options.nodes,
-                self._margin,
-                self.options.max_iter,
-                self.options.tol,
-                WARM_IPOPT,
-            )
-        return self._nlps[mu]
+            opts = self.options
+            self._nlps[key] = parametric_nlp(envelope, opts.nodes, self._margin, opts.max_iter, opts.tol,
+                                             WARM_IPOPT)  # fmt: skip
+        return self._nlps[key]
 
     def _replan(self) -> None:
         env, opts = self.env, self.options
@@ -242,8 +251,13 @@ class MpcController:
         s0 = float(env.s_m)
         end = min(s0 + opts.horizon_m, road.length_m)
         s = np.linspace(s0, end, nodes)
-        solver = self._nlp()  # (built once per model: not part of a solve's time)
-        t0 = time.perf_counter()
+        # built once per model and map, not part of a solve's time: the NLP, the terminal
+        # speeds, the first guess
+        solver = self._nlp()
+        terminal = self._terminal_speed()
+        if self._plan is None:
+            line_plan(self.env.map_road, self.env.base_envelope, self.env.config)
+        t0 = _clock()
         p = np.concatenate([*(road.interp(s, k) for k in ROAD_PARAMETERS), np.diff(s)])
         wl = road.interp(s, "width_left_m") - self._inset
         wr = road.interp(s, "width_right_m") - self._inset
@@ -251,7 +265,7 @@ class MpcController:
         wr[:2] += self._inset
         v_hi = np.full(nodes, 40.0 / V_SCALE)
         if end < road.length_m - 1e-9:  # never into a bend beyond the horizon it cannot brake for
-            v_hi[-1] = max(float(np.interp(end, road.s_m, self._terminal_speed())), 1.0) / V_SCALE
+            v_hi[-1] = max(float(np.interp(end, road.s_m, terminal)), 1.0) / V_SCALE
         inf = np.full(nodes, np.inf)
         lbx = np.concatenate([-wr, np.full(nodes, -CHI_MAX_RAD), np.full(nodes, 1.0 / V_SCALE), -inf, -inf])
         ubx = np.concatenate([wl, np.full(nodes, CHI_MAX_RAD), v_hi, inf, inf])
@@ -267,7 +281,7 @@ class MpcController:
         if lam_x is not None:
             args.update(lam_x0=lam_x, lam_g0=lam_g)
         out = self._solved(solver, args)
-        wall = time.perf_counter() - t0
+        wall = _clock() - t0
         ride = opts.replan_every * env.config.ds_m / max(v0, 1e-3)
         self.solve_ms.append(1e3 * wall)
         self.ride_ms.append(1e3 * ride)
@@ -283,7 +297,8 @@ class MpcController:
         columns = np.column_stack([xs[0], xs[1], xs[2] * V_SCALE, xs[3] * A_SCALE, xs[4] * A_SCALE])
         self._plan = (s, columns, x, np.asarray(out["lam_x"]).ravel(), np.asarray(out["lam_g"]).ravel())
         # ridden to its end if that is the finish, else over its first part (TRUSTED_SHARE)
-        self._trusted_to = end if end >= road.length_m - 1e-9 else s0 + TRUSTED_SHARE * (end - s0)
+        self._to_finish = end >= road.length_m - 1e-9
+        self._trusted_to = end if self._to_finish else s0 + TRUSTED_SHARE * (end - s0)
 
     @staticmethod
     def _solved(solver, args: dict) -> dict | None:
@@ -347,5 +362,6 @@ def options_from_spec(arg: str, adaptive: bool = False) -> MpcOptions:
         try:
             values[name] = {"True": True, "False": False}[text] if kind is bool else kind(text)
         except (KeyError, ValueError):
-            raise ValueError(f"mpc: {name} must be a {kind.__name__}, got {text!r}") from None
+            what = {bool: "True or False", int: "an integer", float: "a number"}[kind]
+            raise ValueError(f"mpc: {name} must be {what}, got {text!r}") from None
     return MpcOptions(**values, adaptive=adaptive)

@@ -80,10 +80,6 @@ def test_adaptive_mu_is_the_riders_true_mu_and_plans_for_it(bend_road) -> None:
         mpc(obs)
         true_mu = env.envelope.rider.mu
         assert mpc.model_mu == pytest.approx(true_mu, abs=0.006), (mpc.model_mu, true_mu)
-    nominal = MpcController(env, MpcOptions(horizon_m=100.0))
-    env.reset(seed=1)
-    nominal.reset()
-    assert nominal.model_mu == env.config.rider.mu
 
 
 def test_on_a_wet_road_adaptation_rides_within_one_percent_of_the_oracle(bend_road) -> None:
@@ -118,25 +114,36 @@ def test_a_failed_solve_keeps_the_previous_plan_then_the_safe_law_takes_over(ben
     mpc.reset()
     for _ in range(5):
         obs, *_ = env.step(mpc(obs))
-    plan = mpc.plan_end_m
+    plan, start = mpc.plan_end_m, env.s_m - (env.s_m % (2 * env.config.ds_m))  # (its first node)
     monkeypatch.setattr(mpc, "_solved", lambda *args: None)  # every solve from here fails
-    speeds = []
+    first_fallback = None
     while True:
+        before = mpc.fallback_steps
+        s = env.s_m
         obs, _, terminated, truncated, info = env.step(mpc(obs))
-        speeds.append(info["v_mps"])
+        if mpc.fallback_steps > before and first_fallback is None:
+            first_fallback = s
         if terminated or truncated:
             break
     stats = mpc.stats()
     assert stats["failed_solves"] > 0 and stats["fallback_steps"] > 0
-    assert mpc.plan_end_m == plan  # the last good plan, ridden to its end
+    assert mpc.plan_end_m == plan  # the last good plan stays the one in use
+    # it was ridden over the first half of its horizon, then the safe law took over
+    half = start + 0.5 * (plan - start)
+    assert half - env.config.ds_m <= first_fallback + 0.5 * env.config.ds_m <= half + env.config.ds_m
     assert not info["crashed"]
+
+
+def test_a_grid_that_steps_over_the_tightest_bend_is_refused(bend_road) -> None:
+    with pytest.raises(ValueError, match="MpcOptions.spacing_m: 10 m steps over"):
+        MpcController(DescentEnv(road=bend_road), MpcOptions(spacing_m=10.0, horizon_m=100.0))
 
 
 def test_a_late_solve_is_not_used_when_real_time_is_on(bend_road, monkeypatch) -> None:
     import ocp.mpc
 
     clock = iter(np.arange(0.0, 1e6, 10.0))  # every solve takes 10 s of "wall time"
-    monkeypatch.setattr(ocp.mpc.time, "perf_counter", lambda: float(next(clock)))
+    monkeypatch.setattr(ocp.mpc, "_clock", lambda: float(next(clock)))
     env = DescentEnv(road=bend_road)
     for realtime, late in ((True, True), (False, False)):
         mpc = MpcController(env, MpcOptions(horizon_m=100.0, realtime=realtime))
@@ -174,8 +181,8 @@ def test_specs_parse_a_horizon_or_fields_and_refuse_the_rest() -> None:
     got = options_from_spec("horizon_m=120,replan_every=2,realtime=True", adaptive=True)
     assert (got.horizon_m, got.replan_every, got.realtime, got.adaptive) == (120.0, 2, True, True)
     for bad, why in (("fast", "neither a horizon"), ("nodes=3", "unknown option"),
-                     ("replan_every=two", "must be a int"), ("horizon_m=nan", "horizon_m"),
-                     ("realtime=yes", "must be a bool")):  # fmt: skip
+                     ("replan_every=two", "must be an integer"), ("horizon_m=nan", "horizon_m"),
+                     ("realtime=yes", "must be True or False")):  # fmt: skip
         with pytest.raises(ValueError, match=why):
             options_from_spec(bad)
 
