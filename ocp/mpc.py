@@ -35,7 +35,15 @@ from descent_env.physics.loads import Loads
 from descent_env.physics.params import GRAVITY_MPS2
 from descent_env.planning.qss import qss_profile
 from descent_env.planning.tracking import tracking_accel
-from ocp.min_time import A_SCALE, CHI_MAX_RAD, MAX_TURN_PER_STEP_RAD, ROAD_PARAMETERS, V_SCALE, parametric_nlp
+from ocp.min_time import (
+    A_SCALE,
+    CHI_MAX_RAD,
+    MAX_TURN_PER_STEP_RAD,
+    ROAD_PARAMETERS,
+    V_SCALE,
+    initial_guess,
+    parametric_nlp,
+)
 
 #: How far into its horizon an old plan is ridden when new ones fail: its end (free, with
 #: no terminal state but the speed bound) is no guide.
@@ -321,10 +329,8 @@ class MpcController:
         its end), else the line plan's quasi-steady profile."""
         nodes = len(s)
         if self._plan is None:
-            profile, columns = line_plan(self.env.map_road, self.env.base_envelope, self.env.config)
-            cols = np.column_stack([np.interp(s, profile.s_m, columns[:, k]) for k in range(5)])
-            return np.concatenate([cols[:, 0], cols[:, 1], cols[:, 2] / V_SCALE, cols[:, 3] / A_SCALE,
-                                   cols[:, 4] / A_SCALE]), None, None  # fmt: skip
+            profile = line_plan(self.env.map_road, self.env.base_envelope, self.env.config)[0]
+            return initial_guess(s, None, profile), None, None
         s_old, _, x, lam_x, lam_g = self._plan
         mid_old, mid = 0.5 * (s_old[1:] + s_old[:-1]), 0.5 * (s[1:] + s[:-1])
 
