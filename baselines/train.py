@@ -84,6 +84,8 @@ def train(
     progress_bar: bool = True,
     overrides: dict[str, Any] | None = None,
     checkpoint_freq_steps: int = 50_000,
+    after_eval=None,
+    optimum: bool = True,
 ) -> Path:
     """Train ``algo`` on ``road`` for ``timesteps`` env steps; returns the run's folder.
 
@@ -92,7 +94,11 @@ def train(
     road of the EvalCallback ("procedural" draws fixed random descents; None: no eval).
     ``overrides``: SB3 keyword arguments replacing the defaults. ``eval_freq_steps`` and
     ``checkpoint_freq_steps``: env steps (over all riders) between held-out evaluations and
-    between checkpoints.
+    between checkpoints. ``after_eval``: an SB3 callback called after each held-out
+    evaluation (its ``parent`` the EvalCallback; returning False stops the training).
+    ``overrides["action_noise_std"]`` (SAC, TD3): Gaussian exploration noise of that
+    standard deviation on each action (SB3's ``NormalActionNoise``). ``optimum``: solve the
+    training road's OCP for the learning curve's line (and ``meta.json``).
 
     Nothing is lost: the run is trained in a fresh folder beside ``out`` and moved into
     place only once its model is saved; an earlier run in ``out`` stays whole until then
@@ -105,6 +111,7 @@ def train(
     kwargs = {**spec["kwargs"], **(overrides or {})}
     schedules = {k: schedule(kwargs[k], k) for k in ("learning_rate", "clip_range") if k in kwargs}
     n = int(n_envs or spec["n_envs"])
+    noise = _action_noise(algo, kwargs.pop("action_noise_std", None))
     if timesteps < 1:
         raise ValueError(f"train: timesteps must be >= 1, got {timesteps}")
     for name, steps in (
@@ -131,7 +138,9 @@ def train(
         vec = VecNormalize(vec, norm_obs=False, norm_reward=True, gamma=kwargs["gamma"])
     if algo == "ppo":  # a rollout of n_steps per rider; keep the batch a divisor of it
         kwargs["batch_size"] = min(kwargs["batch_size"], kwargs["n_steps"] * n)
-    model = _algo_class(algo)("MlpPolicy", vec, seed=seed, verbose=0, device="cpu", **(kwargs | schedules))
+    model = _algo_class(algo)(
+        "MlpPolicy", vec, seed=seed, verbose=0, device="cpu", **(kwargs | schedules | noise)
+    )
     formats = ["csv"]
     try:
         import tensorboard  # noqa: F401
@@ -159,14 +168,19 @@ def train(
                 log_path=str(folder / "eval"),
                 best_model_save_path=str(folder / "best"),
                 deterministic=True,
+                callback_after_eval=after_eval,
+                verbose=int(progress_bar),
             )
         )
+    elif after_eval is not None:
+        raise ValueError("train: after_eval needs a held-out evaluation (an eval_road)")
     obs_dim = int(vec.observation_space.shape[0])
     env_config = vec.get_attr("config")[0]
     meta = {
         "algo": algo,
         "hyperparams_version": VERSION,
         "sb3_kwargs": {k: v for k, v in kwargs.items() if k != "policy_kwargs"}
+        | ({"action_noise_std": overrides["action_noise_std"]} if noise else {})
         | {
             "policy_kwargs": {
                 k: list(v) if isinstance(v, tuple) else v for k, v in kwargs["policy_kwargs"].items()
@@ -188,7 +202,7 @@ def train(
         wall = time.perf_counter() - t0
         model.save(folder / "model.zip")
         meta |= {"train_wall_s": round(wall, 2), "steps_per_s": round(timesteps / wall, 1)}
-        if not env_kwargs.get("procedural"):
+        if optimum and not env_kwargs.get("procedural"):
             optimum_s = _optimum_s(env_kwargs)
             meta["optimal_time_s"] = optimum_s
         write_atomic(folder / META, json.dumps(meta, indent=2))
@@ -200,6 +214,20 @@ def train(
         vec.close()
     replace_folder(folder, final)
     return final
+
+
+def _action_noise(algo: str, std: Any) -> dict[str, Any]:
+    """SB3's ``action_noise`` argument for a noise standard deviation (none for None)."""
+    if std is None:
+        return {}
+    if algo == "ppo":
+        raise ValueError("train: action_noise_std is for SAC and TD3 (PPO's noise is its policy's)")
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    from descent_env.errors import check_number
+
+    check_number("train: action_noise_std", std, 0.0, 2.0, low_open=True)
+    return {"action_noise": NormalActionNoise(np.zeros(2), np.full(2, float(std)))}
 
 
 def _optimum_s(env_kwargs: dict[str, Any]) -> float | None:
@@ -343,6 +371,7 @@ def _model_from_meta(meta: dict[str, Any]):
     for k in ("learning_rate", "clip_range"):
         if k in kwargs:
             kwargs[k] = schedule(kwargs[k], k)
+    kwargs.pop("action_noise_std", None)  # exploration: not needed to act
     if "buffer_size" in kwargs:  # off-policy: no replay buffer is needed to act
         kwargs["buffer_size"] = 1
     algo = _algo_class(meta["algo"])
@@ -350,9 +379,11 @@ def _model_from_meta(meta: dict[str, Any]):
     unknown = set(kwargs) - known
     if unknown:
         raise ValueError(f"meta.json: sb3_kwargs {sorted(unknown)} are not arguments of {meta['algo']}")
-    return algo(
-        "MlpPolicy", _spaces_env(meta["observation_dim"]), device="cpu", policy_kwargs=policy, **kwargs
-    )
+    with warnings.catch_warnings():  # PPO's batch against n_steps × 1 placeholder env: no rollouts here
+        warnings.filterwarnings("ignore", "You have specified a mini-batch size", UserWarning)
+        return algo(
+            "MlpPolicy", _spaces_env(meta["observation_dim"]), device="cpu", policy_kwargs=policy, **kwargs
+        )
 
 
 def _spaces_env(observation_dim: int):

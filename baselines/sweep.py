@@ -1,0 +1,483 @@
+"""Sweeps: seeds × rows (an algorithm and its settings) from one TOML file. Each training
+run is one task on the executor (local processes by default, a Ray cluster with an
+address), trained on the benchmark's ``train`` split only and scored on a split of it
+(``test`` by default) through the benchmark's own entry; the runs are gathered into one
+table per row with the interquartile mean and bootstrap intervals over seeds × tasks
+(:mod:`baselines.stats`), steps, wall time and learning curves.
+
+The file::
+
+    suite = "descent-v1"        # the benchmark suite (default)
+    split = "test"              # the split each run is scored on (default)
+    seeds = [0, 1, 2, 3, 4]
+    episodes = 1                # per task (tasks are deterministic given their seeds)
+    # tasks = ["redebus"]       # a subset of the split (default: all of it)
+    eval_road = "l218-like"     # the EvalCallback's road during training (a train road)
+    eval_steps = 50000          # env steps between its evaluations
+    eval_episodes = 1           # episodes of each evaluation
+    model = "best"              # "best": the EvalCallback's pick on eval_road; "final"
+
+    [rows.ppo]                  # one row: its name, then what `descent train` takes
+    algo = "ppo"
+    road = "procedural"         # a train task: l218-like or procedural
+    timesteps = 1000000
+    n_envs = 16                 # optional
+    env = { procedural_pool = 512, random_start = true }   # EnvConfig fields
+    sb3 = { learning_rate = "lin_3e-4" }                    # SB3 arguments
+
+A row may also set ``eval_road``, ``eval_steps``, ``eval_episodes`` and ``model``. Run folders go to
+``OUT/<row>/s<seed>``; each finished run writes ``sweep_run.json`` there, and a sweep
+run again reuses every run whose training settings are unchanged (re-scoring it when only
+the scoring changed) and refuses one trained with other settings. The table:
+``OUT/sweep.json``, ``OUT/runs.csv``, ``OUT/summary.md``, ``OUT/learning_curves.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import inspect
+import io
+import json
+import math
+import os
+import re
+import sys
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.hyperparams import ALGOS
+from descent_env.bench.suite import DEFAULT_SUITE, SPLITS, TEST, TRAIN, tasks
+from descent_env.errors import check_number
+from descent_env.files import write_atomic
+
+RUN_RECORD = "sweep_run.json"
+MODELS = ("best", "final")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+_EVAL_KEYS = ("eval_road", "eval_steps", "eval_episodes", "model")
+_SWEEP_KEYS = {"suite", "split", "seeds", "episodes", "tasks", "rows", *_EVAL_KEYS}
+_ROW_KEYS = {"algo", "road", "timesteps", "n_envs", "env", "sb3", *_EVAL_KEYS}
+#: EnvConfig fields a row may not set: the task gives the road (procedural or not) and the rider
+_TASK_FIELDS = {"road", "rider", "procedural"}
+
+
+@dataclass(frozen=True)
+class Row:
+    """One row of a sweep: an algorithm trained with these settings, once per seed."""
+
+    name: str
+    algo: str
+    road: str  # a train task of the suite
+    timesteps: int
+    env: tuple[tuple[str, Any], ...] = ()
+    sb3: tuple[tuple[str, Any], ...] = ()
+    n_envs: int | None = None
+    eval_road: str = "l218-like"
+    eval_steps: int = 50_000
+    eval_episodes: int = 1
+    model: str = "best"
+
+    def training(self, suite: str, seed: int) -> dict[str, Any]:
+        """What one run is trained with (JSON values): a run with the same is reused."""
+        return {"suite": suite, "algo": self.algo, "road": self.road, "timesteps": self.timesteps,
+                "seed": seed, "env": dict(self.env), "sb3": dict(self.sb3), "n_envs": self.n_envs,
+                "eval_road": self.eval_road, "eval_steps": self.eval_steps,
+                "eval_episodes": self.eval_episodes}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Sweep:
+    source: str
+    rows: tuple[Row, ...]
+    seeds: tuple[int, ...]
+    suite: str = DEFAULT_SUITE
+    split: str = TEST
+    episodes: int = 1
+    tasks: tuple[str, ...] = ()  # the scored tasks (all of the split when loaded)
+
+    def jobs(self, out: Path, threads: int = 1) -> list[dict[str, Any]]:
+        """One task for the executor per row × seed (plain values)."""
+        return [
+            {
+                "row": r.name,
+                "folder": str(out / r.name / f"s{s}"),
+                "training": r.training(self.suite, s),
+                "scoring": {
+                    "split": self.split,
+                    "tasks": list(self.tasks),
+                    "episodes": self.episodes,
+                    "model": r.model,
+                },
+                "threads": threads,
+            }  # fmt: skip
+            for r in self.rows
+            for s in self.seeds
+        ]
+
+
+# ---------------------------------------------------------------------- the file
+def load_sweep(path: str | Path) -> Sweep:
+    """The sweep in ``path`` (TOML), every field checked: a ``ValueError`` that names the
+    file, the field and the value."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such sweep file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path}: not a TOML file ({e})") from None
+    where = str(path)
+    _known(raw, _SWEEP_KEYS, where)
+    suite = raw.get("suite", DEFAULT_SUITE)
+    try:
+        all_tasks = tasks(suite)
+    except ValueError as e:
+        raise ValueError(f"{where}: suite: {e}") from None
+    split = raw.get("split", TEST)
+    if split not in SPLITS:
+        raise ValueError(f"{where}: split {split!r}: choose from {', '.join(SPLITS)}")
+    in_split = [t.name for t in all_tasks if t.split == split and t.has_optimum]
+    chosen = raw.get("tasks", in_split)
+    if not (isinstance(chosen, list) and chosen and all(isinstance(t, str) for t in chosen)):
+        raise ValueError(f"{where}: tasks must be a non-empty list of task names, got {chosen!r}")
+    for t in chosen:
+        if t not in in_split:
+            raise ValueError(
+                f"{where}: tasks: {t!r} is not a scored task of {suite} {split} ({', '.join(in_split)})"
+            )
+    seeds = raw.get("seeds")
+    if not (isinstance(seeds, list) and seeds):
+        raise ValueError(f"{where}: seeds must be a non-empty list of integers, got {seeds!r}")
+    for s in seeds:
+        check_number(f"{where}: seeds", s, 0, 2**31 - 1, integer=True)
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"{where}: seeds repeat: {seeds}")
+    episodes = raw.get("episodes", 1)
+    check_number(f"{where}: episodes", episodes, 1, 10_000, integer=True)
+    defaults = {k: raw[k] for k in _EVAL_KEYS if k in raw}
+    rows = raw.get("rows")
+    if not (isinstance(rows, dict) and rows):
+        raise ValueError(f"{where}: rows: give at least one [rows.NAME] table")
+    train_roads = {t.road for t in all_tasks if t.split == TRAIN}
+    return Sweep(
+        source=where,
+        rows=tuple(
+            _row(name, {**defaults, **spec}, f"{where}: rows.{name}", train_roads, suite)
+            for name, spec in rows.items()
+        ),  # fmt: skip
+        seeds=tuple(int(s) for s in seeds),
+        suite=suite,
+        split=split,
+        episodes=int(episodes),
+        tasks=tuple(chosen),
+    )
+
+
+def _known(table: dict, keys: set[str], where: str) -> None:
+    unknown = sorted(set(table) - keys)
+    if unknown:
+        raise ValueError(f"{where}: unknown field(s) {unknown}; the fields are {', '.join(sorted(keys))}")
+
+
+def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) -> Row:
+    from descent_env.env import EnvConfig
+
+    if not _NAME.match(name):
+        raise ValueError(f"{where}: a row's name is a folder name (letters, digits, _ . -), got {name!r}")
+    if not isinstance(spec, dict):
+        raise ValueError(f"{where}: must be a table, got {spec!r}")
+    _known(spec, _ROW_KEYS, where)
+    algo = spec.get("algo")
+    if algo not in ALGOS:
+        raise ValueError(f"{where}.algo: {algo!r} is none of {', '.join(sorted(ALGOS))}")
+    road = spec.get("road")
+    if road not in train_roads:
+        raise ValueError(
+            f"{where}.road: {road!r} is not a train task of {suite} "
+            f"(train on {', '.join(sorted(train_roads))})"
+        )
+    timesteps = spec.get("timesteps")
+    check_number(f"{where}.timesteps", timesteps, 1, 1e10, integer=True)
+    n_envs = spec.get("n_envs")
+    check_number(f"{where}.n_envs", n_envs, 1, 4096, integer=True, optional=True)
+    env = spec.get("env", {})
+    if not isinstance(env, dict):
+        raise ValueError(f"{where}.env: must be a table of EnvConfig fields, got {env!r}")
+    fields = {f.name for f in dataclasses.fields(EnvConfig)} - _TASK_FIELDS
+    _known(env, fields, f"{where}.env")
+    for pooled in env.get("road_pool", []) if isinstance(env.get("road_pool", []), list) else []:
+        if pooled not in train_roads - {"procedural"}:
+            raise ValueError(f"{where}.env.road_pool: {pooled!r} is not a train road of {suite}")
+    try:
+        EnvConfig(**train_env(road, env)[1])
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{where}.env: {e}") from None
+    sb3 = spec.get("sb3", {})
+    if not isinstance(sb3, dict):
+        raise ValueError(f"{where}.sb3: must be a table of {algo} arguments, got {sb3!r}")
+    from baselines.train import _algo_class
+
+    known = set(inspect.signature(_algo_class(algo).__init__).parameters) - {
+        "self",
+        "policy",
+        "env",
+        "device",
+    }
+    known |= {"action_noise_std"} - ({"action_noise_std"} if algo == "ppo" else set())  # baselines.train's
+    _known(sb3, known, f"{where}.sb3")
+    for key, value in sb3.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"{where}.sb3.{key}: must be finite, got {value!r}")
+    eval_road = spec.get("eval_road", "l218-like")
+    if eval_road not in train_roads:
+        raise ValueError(f"{where}.eval_road: {eval_road!r} is not a train task of {suite}")
+    eval_steps = spec.get("eval_steps", 50_000)
+    check_number(f"{where}.eval_steps", eval_steps, 1, 1e9, integer=True)
+    eval_episodes = spec.get("eval_episodes", 1)
+    check_number(f"{where}.eval_episodes", eval_episodes, 1, 1000, integer=True)
+    model = spec.get("model", "best")
+    if model not in MODELS:
+        raise ValueError(f"{where}.model: {model!r}: choose from {', '.join(MODELS)}")
+    return Row(name, algo, road, int(timesteps), tuple(env.items()), tuple(sb3.items()),
+               None if n_envs is None else int(n_envs), eval_road, int(eval_steps), int(eval_episodes),
+               model)  # fmt: skip
+
+
+def train_env(road: str, env: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """The road and env keyword arguments of :func:`baselines.train.train` for a run on the
+    train task ``road`` with the EnvConfig fields ``env`` (the procedural task: random roads,
+    the env named after the bundled road it falls back on)."""
+    base = {"procedural": True} if road == "procedural" else {}
+    return ("l218-like" if road == "procedural" else road), base | {
+        k: tuple(v) if isinstance(v, list) else v for k, v in env.items()
+    }
+
+
+# ---------------------------------------------------------------------- one run
+def sweep_job(job: dict[str, Any]) -> dict[str, Any]:
+    """Train one run (unless its folder holds one trained with the same settings) and score
+    it on the sweep's tasks; the record is written to the run's ``sweep_run.json`` and
+    returned. A run that fails returns its error (the others go on)."""
+    folder = Path(job["folder"])
+    training, scoring = job["training"], job["scoring"]
+    t0 = time.perf_counter()
+    try:
+        import torch
+
+        torch.set_num_threads(max(1, int(job.get("threads", 1))))
+        old = _previous(folder)
+        if old is None or old["training"] != training:
+            _train(training, folder)
+        meta = json.loads((folder / "meta.json").read_text())
+        if old is not None and old["training"] == training and old.get("scoring") == scoring:
+            return old
+        record = {"row": job["row"], "folder": str(folder), "training": training, "scoring": scoring,
+                  **_score(folder, training["suite"], scoring),
+                  "train_wall_s": meta.get("train_wall_s"), "steps": meta["timesteps"]}  # fmt: skip
+    except Exception as e:  # noqa: BLE001 - one failed run is reported, the sweep goes on
+        return {"row": job["row"], "folder": str(folder), "training": training, "scoring": scoring,
+                "error": f"{type(e).__name__}: {e}"}  # fmt: skip
+    record["wall_s"] = round(time.perf_counter() - t0, 1)
+    write_atomic(folder / RUN_RECORD, json.dumps(record, indent=2))
+    print(f"sweep: {job['row']} seed {training['seed']}: mean score {record['mean_score']:.3f}, "
+          f"finished {record['finish_rate']:.0%}", file=sys.stderr, flush=True)  # fmt: skip
+    return record
+
+
+def _previous(folder: Path) -> dict[str, Any] | None:
+    path = folder / RUN_RECORD
+    if not path.is_file() or not (folder / "meta.json").is_file():
+        return None
+    try:
+        old = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return None
+    return old if isinstance(old, dict) and "training" in old and "error" not in old else None
+
+
+def _train(training: dict[str, Any], folder: Path) -> None:
+    from baselines.train import train
+
+    road, env_kwargs = train_env(training["road"], training["env"])
+    train(
+        road,
+        training["algo"],
+        training["timesteps"],
+        training["seed"],
+        folder,
+        env_kwargs=env_kwargs,
+        eval_road=training["eval_road"],
+        eval_freq_steps=training["eval_steps"],
+        eval_episodes=training["eval_episodes"],
+        n_envs=training["n_envs"],
+        progress_bar=False,
+        overrides=training["sb3"],
+        checkpoint_freq_steps=max(training["timesteps"] // 10, 1),
+    )
+
+
+def _score(folder: Path, suite: str, scoring: dict[str, Any]) -> dict[str, Any]:
+    from descent_env.bench.evaluate import run_task
+    from descent_env.bench.optima import stored_optima
+
+    best = folder / "best" / "best_model.zip"
+    policy = best if scoring["model"] == "best" and best.is_file() else folder / "model.zip"
+    records = stored_optima(suite)
+    rows = [run_task(str(policy), suite, t, scoring["episodes"], records.get(t)) for t in scoring["tasks"]]
+    scores = [r["score"] for r in rows]
+    return {"policy": str(policy), "tasks": rows, "mean_score": float(np.mean(scores)),
+            "finish_rate": float(np.mean([r["finish_rate"] for r in rows]))}  # fmt: skip
+
+
+# ---------------------------------------------------------------------- the sweep
+def check_folders(sweep: Sweep, out: Path) -> None:
+    """Refuse, before anything runs, a run folder that holds a run trained otherwise."""
+    for job in sweep.jobs(out):
+        old = _previous(Path(job["folder"]))
+        if old is not None and old["training"] != job["training"]:
+            changed = sorted(k for k in job["training"] if old["training"].get(k) != job["training"][k])
+            raise ValueError(
+                f"{job['folder']}: holds a run trained with other {', '.join(changed)}; "
+                "remove it or give another --out (nothing is replaced)"
+            )
+
+
+def run_sweep(sweep: Sweep, out: str | Path, executor=None, threads: int | None = None) -> dict[str, Any]:
+    """Every run of ``sweep`` through ``executor`` (default: local processes, one per core),
+    then the table; returns what ``OUT/sweep.json`` holds."""
+    from baselines.executor import LocalExecutor
+
+    out = Path(out)
+    check_folders(sweep, out)
+    executor = executor or LocalExecutor(min(os.cpu_count() or 1, len(sweep.rows) * len(sweep.seeds)))
+    processes = getattr(executor, "processes", None)  # (a Ray task gets one CPU)
+    threads = threads or (max(1, (os.cpu_count() or 1) // processes) if processes else 1)
+    out.mkdir(parents=True, exist_ok=True)
+    records = executor.map(sweep_job, sweep.jobs(out, threads))
+    result = summarise(sweep, records)
+    write_tables(result, out)
+    return result
+
+
+def summarise(sweep: Sweep, records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per row: IQM and mean score with 95 % stratified bootstrap intervals over its seeds ×
+    tasks, the finish rate, each task's finish rate and median gap, steps and wall time."""
+    from baselines.stats import summary
+
+    rows = []
+    for row in sweep.rows:
+        ok = [r for r in records if r["row"] == row.name and "error" not in r]
+        ran = sum(r["row"] == row.name for r in records)
+        entry: dict[str, Any] = {"row": row.name, "algo": row.algo, "road": row.road,
+                                 "timesteps": row.timesteps, "seeds": len(ok),
+                                 "failed": ran - len(ok)}  # fmt: skip
+        if ok:
+            scores = np.array([[t["score"] for t in r["tasks"]] for r in ok])
+            walls = [r["train_wall_s"] for r in ok if r.get("train_wall_s") is not None]
+            per_task = {}
+            for k, name in enumerate(sweep.tasks):
+                gaps = [r["tasks"][k]["gap_pct"] for r in ok if r["tasks"][k]["gap_pct"] is not None]
+                per_task[name] = {"finish_rate": float(np.mean([r["tasks"][k]["finish_rate"] for r in ok])),
+                                  "gap_pct_median": float(np.median(gaps)) if gaps else None}  # fmt: skip
+            entry |= summary(scores) | {
+                "finish_rate": float(np.mean([r["finish_rate"] for r in ok])),
+                "train_wall_s_median": float(np.median(walls)) if walls else None,
+                "per_task": per_task,
+            }
+        rows.append(entry)
+    return {"sweep": sweep.source, "suite": sweep.suite, "split": sweep.split, "tasks": list(sweep.tasks),
+            "episodes": sweep.episodes, "rows": rows, "runs": records}  # fmt: skip
+
+
+def markdown(result: dict[str, Any]) -> str:
+    head = ("| row | algorithm | trained on | steps | seeds | IQM score [95 % CI] | mean score [95 % CI] "
+            "| finished | train wall per run |\n")  # fmt: skip
+    lines = [head, "|---|---|---|---|---|---|---|---|---|\n"]
+    for r in result["rows"]:
+        if not r["seeds"]:
+            lines.append(f"| {r['row']} | {r['algo']} | {r['road']} | {r['timesteps']:,} "
+                         f"| 0 ({r['failed']} failed) | — | — | — | — |\n")  # fmt: skip
+            continue
+        wall = "—" if r["train_wall_s_median"] is None else f"{r['train_wall_s_median'] / 60:.1f} min"
+        failed = f" ({r['failed']} failed)" if r["failed"] else ""
+        lines.append(
+            f"| {r['row']} | {r['algo']} | {r['road']} | {r['timesteps']:,} | {r['seeds']}{failed} "
+            f"| {r['iqm']:.3f} [{r['iqm_lo']:.3f}, {r['iqm_hi']:.3f}] "
+            f"| {r['mean']:.3f} [{r['mean_lo']:.3f}, {r['mean_hi']:.3f}] "
+            f"| {r['finish_rate']:.0%} | {wall} |\n"
+        )
+    names = result["tasks"]
+    lines += ["\n", "| row | " + " | ".join(names) + " |\n", "|---|" + "---|" * len(names) + "\n"]
+    for r in result["rows"]:
+        if not r["seeds"]:
+            continue
+        cells = []
+        for n in names:
+            t = r["per_task"][n]
+            gap = "" if t["gap_pct_median"] is None else f", +{t['gap_pct_median']:.1f} %"
+            cells.append(f"{t['finish_rate']:.0%}{gap}")
+        lines.append(f"| {r['row']} | " + " | ".join(cells) + " |\n")
+    lines.append(
+        "\nScores T_opt / T per task (0 for a crash); IQM and mean over seeds × tasks with 95 % "
+        "stratified bootstrap intervals; per task: the share of seeds that finished, the median gap of "
+        "those.\n"
+    )
+    return "".join(lines)
+
+
+def runs_csv(result: dict[str, Any]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["row", "seed", "folder", "steps", "train_wall_s", "mean_score", "finish_rate", "error",
+                *result["tasks"]])  # fmt: skip
+    for r in result["runs"]:
+        by = {t["task"]: t["score"] for t in r.get("tasks", [])}
+        w.writerow([r["row"], r["training"]["seed"], r["folder"], r.get("steps"), r.get("train_wall_s"),
+                    r.get("mean_score"), r.get("finish_rate"), r.get("error", ""),
+                    *(by.get(n) for n in result["tasks"])])  # fmt: skip
+    return buf.getvalue()
+
+
+def write_tables(result: dict[str, Any], out: Path) -> list[Path]:
+    paths = [write_atomic(out / "sweep.json", json.dumps(result, indent=2)),
+             write_atomic(out / "runs.csv", runs_csv(result)),
+             write_atomic(out / "summary.md", markdown(result))]  # fmt: skip
+    curves = plot_curves(result, out / "learning_curves.png")
+    return paths + ([curves] if curves else [])
+
+
+def plot_curves(result: dict[str, Any], path: Path) -> Path | None:
+    """Per row: the median over seeds of minus the held-out evaluation's return (the
+    EvalCallback's, on the row's eval road) against env steps, the seeds' range shaded."""
+    from descent_env.figures import pyplot, save_figure
+
+    curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for r in result["runs"]:
+        evals = Path(r["folder"]) / "eval" / "evaluations.npz"
+        if "error" in r or not evals.is_file():
+            continue
+        with np.load(evals, allow_pickle=False) as e:
+            curves.setdefault(r["row"], []).append((e["timesteps"], -e["results"].mean(axis=1)))
+    if not curves:
+        return None
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9, 5), constrained_layout=True)
+    for k, (row, runs) in enumerate(curves.items()):
+        n = min(len(s) for s, _ in runs)
+        steps = runs[0][0][:n]
+        y = np.array([v[:n] for _, v in runs])
+        ax.plot(
+            steps, np.median(y, axis=0), lw=1.6, color=f"C{k}", label=f"{row} (median of {len(runs)} seeds)"
+        )
+        ax.fill_between(steps, y.min(axis=0), y.max(axis=0), color=f"C{k}", alpha=0.2)
+    ax.set_yscale("log")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("− held-out evaluation return [s] (crash penalties included)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return save_figure(fig, path)

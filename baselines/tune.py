@@ -1,0 +1,190 @@
+"""Hyperparameter search for PPO, SAC and TD3 with Optuna, in the RL Zoo's manner: a TPE
+sampler, a median pruner fed by the held-out evaluations during training (a trial whose
+evaluations trail the median of earlier trials at the same step is stopped), a budget in
+trials and wall time, and the study in SQLite (``OUT/study.db``) so that a search can be
+resumed or run by several processes at once. Trained on the benchmark's train split only.
+
+The objective is the best held-out evaluation return of the trial (minus the time on the
+eval road, crash penalties included), the model the benchmark's sweeps score (``model =
+"best"``). ``OUT/best.json`` holds the best trial's SB3 arguments, ready for a sweep row's
+``sb3`` table or ``descent train --sb3``; ``OUT/trials.csv`` every trial.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from descent_env.errors import check_number
+from descent_env.files import write_atomic
+
+NETS = {"small": [64, 64], "medium": [128, 128], "big": [256, 256]}
+
+
+def sample_ppo(trial) -> dict[str, Any]:
+    n_steps = trial.suggest_categorical("n_steps", [64, 128, 256, 512, 1024])
+    return {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True),
+        "n_steps": n_steps,
+        "batch_size": trial.suggest_categorical("batch_size", [64, 128, 256, 512]),
+        "n_epochs": trial.suggest_categorical("n_epochs", [5, 10, 20]),
+        "gamma": trial.suggest_categorical("gamma", [0.98, 0.99, 0.995, 0.998]),
+        "gae_lambda": trial.suggest_categorical("gae_lambda", [0.9, 0.95, 0.98]),
+        "clip_range": trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3]),
+        "ent_coef": trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True),
+        "policy_kwargs": {
+            "net_arch": NETS[trial.suggest_categorical("net_arch", list(NETS))],
+            "log_std_init": trial.suggest_float("log_std_init", -2.0, 0.0),
+        },
+    }
+
+
+def _off_policy(trial) -> dict[str, Any]:
+    train_freq = trial.suggest_categorical("train_freq", [1, 4, 8])
+    return {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 2e-3, log=True),
+        "batch_size": trial.suggest_categorical("batch_size", [128, 256, 512]),
+        "buffer_size": trial.suggest_categorical("buffer_size", [100_000, 300_000, 1_000_000]),
+        "learning_starts": trial.suggest_categorical("learning_starts", [1_000, 5_000, 10_000]),
+        "gamma": trial.suggest_categorical("gamma", [0.98, 0.99, 0.995, 0.998]),
+        "tau": trial.suggest_categorical("tau", [0.005, 0.01, 0.02]),
+        "train_freq": train_freq,
+        "gradient_steps": train_freq,
+        "policy_kwargs": {"net_arch": NETS[trial.suggest_categorical("net_arch", ["medium", "big"])]},
+    }
+
+
+def sample_sac(trial) -> dict[str, Any]:
+    return _off_policy(trial)
+
+
+def sample_td3(trial) -> dict[str, Any]:
+    return _off_policy(trial) | {"action_noise_std": trial.suggest_float("action_noise_std", 0.05, 0.5)}
+
+
+SAMPLERS = {"ppo": sample_ppo, "sac": sample_sac, "td3": sample_td3}
+
+
+def _pruning_callback(trial):
+    """Called after each held-out evaluation: reports it to the trial and stops the
+    training where the pruner says so."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Report(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.evaluations = 0
+            self.best = float("-inf")
+            self.pruned = False
+
+        def _on_step(self) -> bool:
+            value = float(self.parent.last_mean_reward)
+            self.evaluations += 1
+            self.best = max(self.best, value)
+            trial.report(value, self.evaluations)
+            if trial.should_prune():
+                self.pruned = True
+                return False
+            return True
+
+    return Report()
+
+
+def tune(
+    algo: str,
+    out: str | Path,
+    road: str = "l218-like",
+    trials: int = 20,
+    timeout_s: float | None = None,
+    timesteps: int = 200_000,
+    eval_steps: int = 20_000,
+    eval_road: str = "l218-like",
+    env_kwargs: dict[str, Any] | None = None,
+    n_envs: int | None = None,
+    seed: int = 0,
+    startup_trials: int = 5,
+) -> dict[str, Any]:
+    """Search ``algo``'s hyperparameters on the train task ``road`` (see the module
+    docstring); returns what ``OUT/best.json`` holds."""
+    import optuna
+
+    from baselines.sweep import train_env
+    from baselines.train import train
+    from descent_env.bench.suite import TRAIN, tasks
+
+    if algo not in SAMPLERS:
+        raise ValueError(f"tune: algo {algo!r} is none of {', '.join(sorted(SAMPLERS))}")
+    train_roads = {t.road for t in tasks(split=TRAIN)}
+    for name, value in (("road", road), ("eval_road", eval_road)):
+        if value not in train_roads:
+            raise ValueError(f"tune: {name} {value!r} is not a train task ({', '.join(sorted(train_roads))})")
+    check_number("tune: trials", trials, 1, 100_000, integer=True)
+    check_number("tune: timeout_s", timeout_s, 1, 1e7, optional=True)
+    check_number("tune: timesteps", timesteps, 1, 1e10, integer=True)
+    check_number("tune: eval_steps", eval_steps, 1, 1e9, integer=True)
+    check_number("tune: seed", seed, 0, 2**31 - 1, integer=True)
+    check_number("tune: startup_trials", startup_trials, 0, 10_000, integer=True)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    base_road, kwargs = train_env(road, env_kwargs or {})
+
+    def objective(trial) -> float:
+        params = SAMPLERS[algo](trial)
+        report = _pruning_callback(trial)
+        t0 = time.perf_counter()
+        train(base_road, algo, timesteps, seed, out / "trials" / f"{trial.number:04d}", env_kwargs=kwargs,
+              eval_road=eval_road, eval_freq_steps=eval_steps, eval_episodes=1, n_envs=n_envs,
+              progress_bar=False, overrides=params, checkpoint_freq_steps=timesteps, after_eval=report,
+              optimum=False)  # fmt: skip
+        trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 1))
+        trial.set_user_attr("sb3", params)
+        if report.pruned:
+            raise optuna.TrialPruned()
+        if report.evaluations == 0:
+            raise ValueError(f"tune: no held-out evaluation in {timesteps} steps (eval_steps {eval_steps})")
+        return report.best
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(
+        study_name=f"{algo}-{road}",
+        storage=f"sqlite:///{out / 'study.db'}",
+        load_if_exists=True,
+        direction="maximize",
+        sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=startup_trials),
+        pruner=optuna.pruners.MedianPruner(n_startup_trials=startup_trials, n_warmup_steps=2),
+    )
+    study.optimize(objective, n_trials=trials, timeout=timeout_s, catch=(ValueError, RuntimeError))
+    return write_results(study, algo, road, out)
+
+
+def write_results(study, algo: str, road: str, out: Path) -> dict[str, Any]:
+    import optuna
+
+    states = optuna.trial.TrialState
+    done = [t for t in study.trials if t.state == states.COMPLETE]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["trial", "state", "value", "wall_s", "sb3"])
+    for t in study.trials:
+        w.writerow(
+            [t.number, t.state.name, t.value, t.user_attrs.get("wall_s"), json.dumps(t.user_attrs.get("sb3"))]
+        )
+    write_atomic(out / "trials.csv", buf.getvalue())
+    result: dict[str, Any] = {
+        "algo": algo,
+        "road": road,
+        "trials": len(study.trials),
+        "complete": len(done),
+        "pruned": sum(t.state == states.PRUNED for t in study.trials),
+        "failed": sum(t.state == states.FAIL for t in study.trials),
+    }
+    if done:
+        best = max(done, key=lambda t: t.value)
+        result |= {"best_trial": best.number, "value": best.value, "sb3": best.user_attrs["sb3"],
+                   "folder": str(out / "trials" / f"{best.number:04d}")}  # fmt: skip
+    write_atomic(out / "best.json", json.dumps(result, indent=2))
+    return result

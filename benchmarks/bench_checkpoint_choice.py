@@ -1,0 +1,74 @@
+"""Which model of a run to score: the checkpoint its EvalCallback chose on the train road
+(``model = "best"``, the sweep's default) or the final one. Each run of a finished sweep
+is scored again with its final model on the same tasks; the two are compared per row
+(mean score, IQM with 95 % intervals, tasks finished), paired by seed.
+
+    python benchmarks/bench_checkpoint_choice.py sweeps/descent-v1.toml --runs runs/sweep-v1 \
+        --out docs/leaderboard/sweep/checkpoint_choice.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from baselines.stats import summary
+from baselines.sweep import RUN_RECORD, load_sweep
+from descent_env.files import write_atomic
+
+
+def final_scores(args: tuple[str, str, list[str], int]) -> list[float]:
+    from descent_env.bench.evaluate import run_task
+    from descent_env.bench.optima import stored_optima
+
+    folder, suite, names, episodes = args
+    records = stored_optima(suite)
+    return [
+        run_task(str(Path(folder) / "model.zip"), suite, t, episodes, records.get(t))["score"] for t in names
+    ]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("sweep", type=Path)
+    p.add_argument("--runs", type=Path, required=True)
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--workers", type=int, default=2)
+    args = p.parse_args(argv)
+    sweep = load_sweep(args.sweep)
+    jobs, best = [], {}
+    for row in sweep.rows:
+        for seed in sweep.seeds:
+            folder = args.runs / row.name / f"s{seed}"
+            record = json.loads((folder / RUN_RECORD).read_text())
+            best.setdefault(row.name, []).append([t["score"] for t in record["tasks"]])
+            jobs.append((row.name, (str(folder), sweep.suite, list(sweep.tasks), sweep.episodes)))
+    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
+        finals = list(pool.map(final_scores, [j for _, j in jobs]))
+    final: dict[str, list] = {}
+    for (name, _), scores in zip(jobs, finals, strict=True):
+        final.setdefault(name, []).append(scores)
+    rows = []
+    for name in best:
+        b, f = np.array(best[name]), np.array(final[name])
+        r = {"row": name, "best": summary(b) | {"finished": int((b > 0).sum())},
+             "final": summary(f) | {"finished": int((f > 0).sum())},
+             "final_minus_best_per_seed": [round(float(x), 4) for x in (f - b).mean(axis=1)]}  # fmt: skip
+        rows.append(r)
+        for k in ("best", "final"):
+            print(f"{name} {k}: mean {r[k]['mean']:.3f} [{r[k]['mean_lo']:.3f}, {r[k]['mean_hi']:.3f}], "
+                  f"IQM {r[k]['iqm']:.3f}, {r[k]['finished']} finished")  # fmt: skip
+    write_atomic(
+        args.out, json.dumps({"sweep": str(args.sweep), "tasks": list(sweep.tasks), "rows": rows}, indent=2)
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

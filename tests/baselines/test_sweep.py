@@ -1,0 +1,239 @@
+"""Sweeps: the file's checks, a tiny sweep trained, scored (as riding its models by hand
+gives), reused and refused; the same on a local Ray; Optuna's search and its pruning."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from baselines.executor import LocalExecutor
+from baselines.sweep import load_sweep, run_sweep
+from baselines.train import load_agent, train
+from descent_env.bench.suite import task, tasks
+
+TINY = """
+seeds = [0, 1]
+tasks = ["redebus", "redebus-mu80"]
+eval_road = "l218-like"
+eval_steps = 256
+
+[rows.ppo]
+algo = "ppo"
+road = "procedural"
+timesteps = 512
+n_envs = 2
+env = { procedural_pool = 4 }
+sb3 = { n_steps = 128, batch_size = 64, n_epochs = 2 }
+"""
+
+
+def _file(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "sweep.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ("seeds = [0, 0]", "seeds repeat"),
+        ('tasks = ["l218-like"]', "not a scored task of descent-v1 test"),
+        ('split = "dev"', "split 'dev'"),
+        ("episodes = 0", "episodes: must lie in"),
+        ('model = "last"', "rows.ppo.model: 'last'"),
+        ("colour = 1", "unknown field(s) ['colour']"),
+        ('[rows.ppo]\nalgo = "a2c"', "rows.ppo.algo: 'a2c'"),
+        ('[rows.ppo]\nroad = "redebus"', "rows.ppo.road: 'redebus' is not a train task"),
+        ("[rows.ppo]\ntimesteps = nan", "rows.ppo.timesteps: must be an integer, got nan"),
+        ("[rows.ppo]\ntimesteps = -5", "rows.ppo.timesteps: must lie in"),
+        ("[rows.ppo]\nn_envs = 0", "rows.ppo.n_envs"),
+        ('[rows.ppo]\nenv = { road_pool = ["sa-calobra"] }', "rows.ppo.env.road_pool: 'sa-calobra'"),
+        ('[rows.ppo]\nenv = { rider = "fast" }', "rows.ppo.env: unknown field(s) ['rider']"),
+        ("[rows.ppo]\nenv = { procedural = false }", "rows.ppo.env: unknown field(s) ['procedural']"),
+        ("[rows.ppo]\nenv = { ds_m = -2.0 }", "rows.ppo.env: EnvConfig.ds_m"),
+        ("[rows.ppo]\nsb3 = { learning_rat = 0.1 }", "rows.ppo.sb3: unknown field(s) ['learning_rat']"),
+        (
+            "[rows.ppo]\nsb3 = { action_noise_std = 0.1 }",
+            "rows.ppo.sb3: unknown field(s) ['action_noise_std']",
+        ),
+        ("[rows.ppo]\nsb3 = { gamma = inf }", "rows.ppo.sb3.gamma: must be finite"),
+        ('[rows."a b"]\nalgo = "ppo"', "a row's name is a folder name"),
+    ],
+)
+def test_a_bad_sweep_file_is_refused_by_field_and_value(tmp_path, change, message) -> None:
+    head, _, row = TINY.partition("[rows.ppo]")
+    if change.startswith("[rows"):
+        table, _, line = change.partition("\n")
+        body = "\n".join(x for x in row.splitlines() if not x.startswith(line.split(" = ")[0] + " "))
+        text = head + (f"{table}\n{line}\n{body}" if table == "[rows.ppo]" else f"{table}\n{line}\n")
+    else:
+        key = change.split(" = ")[0]
+        head = "\n".join(x for x in head.splitlines() if not x.startswith(key + " "))
+        text = f"{change}\n{head}[rows.ppo]{row}"
+    path = _file(tmp_path, text)
+    with pytest.raises(ValueError) as e:
+        load_sweep(path)
+    assert str(path) in str(e.value) and message in str(e.value), str(e.value)
+
+
+def test_the_leaderboard_sweep_trains_on_train_and_scores_every_test_task() -> None:
+    sweep = load_sweep(Path(__file__).resolve().parents[2] / "sweeps" / "descent-v1.toml")
+    assert {r.name for r in sweep.rows} == {"ppo", "residual-ppo", "sac", "td3"} and len(sweep.seeds) >= 5
+    assert sweep.tasks == tuple(t.name for t in tasks("descent-v1", "test"))
+    assert {r.road for r in sweep.rows} <= {t.road for t in tasks("descent-v1", "train")}
+
+
+def test_not_a_toml_file_and_no_file_are_clear_errors(tmp_path) -> None:
+    with pytest.raises(ValueError, match="not a TOML file"):
+        load_sweep(_file(tmp_path, "seeds = [0,"))
+    with pytest.raises(ValueError, match="no such sweep file"):
+        load_sweep(tmp_path / "none.toml")
+
+
+@pytest.fixture(scope="module")
+def tiny_sweep(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sweep")
+    sweep = load_sweep(_file(folder, TINY))
+    return sweep, folder / "out", run_sweep(sweep, folder / "out", LocalExecutor(1))
+
+
+def test_a_sweep_scores_each_run_as_riding_its_model_by_hand_does(tiny_sweep) -> None:
+    sweep, out, result = tiny_sweep
+    assert [(r["row"], r["training"]["seed"]) for r in result["runs"]] == [("ppo", 0), ("ppo", 1)]
+    for r in result["runs"]:
+        agent = load_agent(r["policy"])  # the run's best model on l218-like
+        assert Path(r["policy"]).parent.name == "best"
+        for row in r["tasks"]:
+            t = task("descent-v1", row["task"])
+            env = gym.make(t.gym_id("descent-v1")).unwrapped
+            obs, _ = env.reset(seed=t.seeds[0])
+            while True:
+                obs, _, terminated, truncated, info = env.step(agent.act(obs))
+                if terminated or truncated:
+                    break
+            assert row["finish_rate"] == float(info["finished"])
+            assert row["crash_s_m"] == ([float(info["s_m"])] if info["crashed"] else [])
+    summary = result["rows"][0]
+    scores = np.array([[t["score"] for t in r["tasks"]] for r in result["runs"]])
+    assert summary["seeds"] == 2 and summary["mean"] == pytest.approx(scores.mean())
+    assert summary["iqm_lo"] <= summary["iqm"] <= summary["iqm_hi"]
+    for name in ("sweep.json", "runs.csv", "summary.md", "learning_curves.png"):
+        assert (out / name).stat().st_size > 0
+    assert json.loads((out / "sweep.json").read_text())["rows"] == result["rows"]
+    assert len((out / "runs.csv").read_text().splitlines()) == 3
+    assert "| ppo | ppo | procedural | 512 | 2 |" in (out / "summary.md").read_text()
+
+
+def test_a_sweep_again_reuses_its_runs_rescores_them_and_refuses_other_settings(tiny_sweep, tmp_path) -> None:
+    sweep, out, first = tiny_sweep
+    model = out / "ppo" / "s0" / "model.zip"
+    stamp = model.stat().st_mtime_ns
+    again = run_sweep(sweep, out, LocalExecutor(1))
+    assert again["runs"] == first["runs"] and model.stat().st_mtime_ns == stamp
+    fewer = load_sweep(_file(tmp_path, TINY.replace('"redebus", "redebus-mu80"', '"redebus-mu80"')))
+    rescored = run_sweep(fewer, out, LocalExecutor(1))
+    assert model.stat().st_mtime_ns == stamp  # not trained again
+    assert [t["task"] for t in rescored["runs"][0]["tasks"]] == ["redebus-mu80"]
+    assert rescored["runs"][0]["tasks"][0] == first["runs"][0]["tasks"][1]
+    longer = load_sweep(_file(tmp_path, TINY.replace("timesteps = 512", "timesteps = 1024")))
+    with pytest.raises(ValueError, match="holds a run trained with other timesteps"):
+        run_sweep(longer, out, LocalExecutor(1))
+    assert model.stat().st_mtime_ns == stamp
+
+
+def test_a_sweep_on_a_local_ray_gives_the_local_result(tiny_sweep, tmp_path) -> None:
+    ray = pytest.importorskip("ray")
+    from baselines.executor import RayExecutor
+
+    sweep, _, local = tiny_sweep
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        result = run_sweep(sweep, tmp_path / "ray", RayExecutor())
+    finally:
+        ray.shutdown()
+    assert [r["tasks"] for r in result["runs"]] == [r["tasks"] for r in local["runs"]]
+
+
+def test_the_sweep_command_exits_2_on_a_bad_file_and_lists_a_dry_run(tmp_path, capsys) -> None:
+    from descent_env.cli import main
+
+    bad = _file(tmp_path, TINY.replace('road = "procedural"', 'road = "arcalis"'))
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "rows.ppo.road: 'arcalis' is not a train task" in capsys.readouterr().err
+    good = _file(tmp_path, TINY)
+    assert main(["sweep", str(good), "--out", str(tmp_path / "o"), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "ppo on procedural, 512 steps, seed 1" in out and "2 runs, scored on 2 test tasks" in out
+    assert not (tmp_path / "o" / "ppo").exists()
+
+
+def test_td3_exploration_noise_is_recorded_and_its_model_loads(tmp_path) -> None:
+    run = train("redebus", "td3", 300, 0, tmp_path / "td3", eval_road=None, n_envs=1, progress_bar=False,
+                overrides={"learning_starts": 100, "action_noise_std": 0.3}, optimum=False)  # fmt: skip
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["sb3_kwargs"]["action_noise_std"] == 0.3
+    load_agent(run)
+    with pytest.raises(ValueError, match="action_noise_std: must lie in"):
+        train(
+            "redebus", "sac", 300, 0, tmp_path / "sac", eval_road=None, overrides={"action_noise_std": -1.0}
+        )
+    with pytest.raises(ValueError, match="for SAC and TD3"):
+        train("redebus", "ppo", 300, 0, tmp_path / "ppo", eval_road=None, overrides={"action_noise_std": 0.1})
+
+
+class _Trial:
+    """What the pruning callback needs of an Optuna trial: it prunes at the 2nd report."""
+
+    def __init__(self) -> None:
+        self.reports: list[tuple[float, int]] = []
+
+    def report(self, value: float, step: int) -> None:
+        self.reports.append((value, step))
+
+    def should_prune(self) -> bool:
+        return len(self.reports) >= 2
+
+
+def test_a_pruned_trial_stops_training_at_the_evaluation_that_pruned_it(tmp_path) -> None:
+    from baselines.tune import _pruning_callback
+
+    trial = _Trial()
+    report = _pruning_callback(trial)
+    run = train("redebus", "ppo", 2048, 0, tmp_path / "run", eval_road="redebus", eval_freq_steps=256,
+                eval_episodes=1, n_envs=2, progress_bar=False, after_eval=report,
+                overrides={"n_steps": 64, "batch_size": 64, "n_epochs": 1})  # fmt: skip
+    evals = np.load(run / "eval" / "evaluations.npz")
+    assert report.pruned and [s for _, s in trial.reports] == [1, 2]
+    assert list(evals["timesteps"]) == [256, 512]  # no evaluation after the pruning one
+    assert report.best == pytest.approx(evals["results"].mean(axis=1).max())
+
+
+def test_a_tiny_optuna_search_writes_its_best_and_resumes(tmp_path) -> None:
+    pytest.importorskip("optuna")
+    from baselines.tune import tune
+
+    kwargs = {
+        "trials": 2,
+        "timesteps": 256,
+        "eval_steps": 128,
+        "n_envs": 2,
+        "startup_trials": 1,
+        "road": "procedural",
+        "env_kwargs": {"procedural_pool": 4},
+    }
+    first = tune("ppo", tmp_path, **kwargs)
+    assert first["trials"] == 2 and first["complete"] + first["pruned"] + first["failed"] == 2
+    best = json.loads((tmp_path / "best.json").read_text())
+    assert best == first and math.isfinite(best["value"]) and best["value"] < 0
+    assert set(best["sb3"]) >= {"learning_rate", "n_steps", "gamma", "policy_kwargs"}
+    again = tune("ppo", tmp_path, **{**kwargs, "trials": 1})  # the same study, one trial more
+    assert again["trials"] == 3 and len((tmp_path / "trials.csv").read_text().splitlines()) == 4
+    with pytest.raises(ValueError, match="road 'redebus' is not a train task"):
+        tune("ppo", tmp_path, road="redebus")
+    with pytest.raises(ValueError, match="timeout_s: must"):
+        tune("ppo", tmp_path, timeout_s=float("nan"))
