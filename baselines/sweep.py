@@ -228,7 +228,8 @@ def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) ->
         "env",
         "device",
     }
-    known |= {"action_noise_std"} - ({"action_noise_std"} if algo == "ppo" else set())  # baselines.train's
+    if algo != "ppo":
+        known.add("action_noise_std")  # baselines.train's exploration noise for SAC and TD3
     _known(sb3, known, f"{where}.sb3")
     for key, value in sb3.items():
         if isinstance(value, float) and not math.isfinite(value):
@@ -273,11 +274,11 @@ def sweep_job(job: dict[str, Any]) -> dict[str, Any]:
         old = _previous(folder)
         if old is None or old["training"] != training:
             _train(training, folder)
-        meta = json.loads((folder / "meta.json").read_text())
-        if old is not None and old["training"] == training and old.get("scoring") == scoring:
+        elif old.get("scoring") == scoring:
             return old
+        meta = json.loads((folder / "meta.json").read_text())
         record = {"row": job["row"], "folder": str(folder), "training": training, "scoring": scoring,
-                  **_score(folder, training["suite"], scoring),
+                  **score_run(folder, training["suite"], scoring),
                   "train_wall_s": meta.get("train_wall_s"), "steps": meta["timesteps"]}  # fmt: skip
     except Exception as e:  # noqa: BLE001 - one failed run is reported, the sweep goes on
         return {"row": job["row"], "folder": str(folder), "training": training, "scoring": scoring,
@@ -297,7 +298,7 @@ def _previous(folder: Path) -> dict[str, Any] | None:
         old = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError):
         return None
-    return old if isinstance(old, dict) and "training" in old and "error" not in old else None
+    return old if isinstance(old, dict) and "training" in old else None  # (failed runs write no record)
 
 
 def _train(training: dict[str, Any], folder: Path) -> None:
@@ -321,7 +322,9 @@ def _train(training: dict[str, Any], folder: Path) -> None:
     )
 
 
-def _score(folder: Path, suite: str, scoring: dict[str, Any]) -> dict[str, Any]:
+def score_run(folder: Path, suite: str, scoring: dict[str, Any]) -> dict[str, Any]:
+    """A run's model (``scoring["model"]``: the EvalCallback's ``best`` or the ``final``
+    one) ridden on ``scoring["tasks"]``, each scored against its stored optimum."""
     from descent_env.bench.evaluate import run_task
     from descent_env.bench.optima import stored_optima
 

@@ -111,7 +111,8 @@ def train(
     kwargs = {**spec["kwargs"], **(overrides or {})}
     schedules = {k: schedule(kwargs[k], k) for k in ("learning_rate", "clip_range") if k in kwargs}
     n = int(n_envs or spec["n_envs"])
-    noise = _action_noise(algo, kwargs.pop("action_noise_std", None))
+    noise_std = kwargs.pop("action_noise_std", None)
+    noise = _action_noise(algo, noise_std)
     if timesteps < 1:
         raise ValueError(f"train: timesteps must be >= 1, got {timesteps}")
     for name, steps in (
@@ -180,7 +181,7 @@ def train(
         "algo": algo,
         "hyperparams_version": VERSION,
         "sb3_kwargs": {k: v for k, v in kwargs.items() if k != "policy_kwargs"}
-        | ({"action_noise_std": overrides["action_noise_std"]} if noise else {})
+        | ({} if noise_std is None else {"action_noise_std": noise_std})
         | {
             "policy_kwargs": {
                 k: list(v) if isinstance(v, tuple) else v for k, v in kwargs["policy_kwargs"].items()

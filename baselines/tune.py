@@ -78,14 +78,16 @@ def _pruning_callback(trial):
         def __init__(self) -> None:
             super().__init__()
             self.evaluations = 0
-            self.best = float("-inf")
             self.pruned = False
 
+        @property
+        def best(self) -> float:
+            """The best held-out evaluation so far (the EvalCallback's own record)."""
+            return float(self.parent.best_mean_reward) if self.evaluations else float("-inf")
+
         def _on_step(self) -> bool:
-            value = float(self.parent.last_mean_reward)
             self.evaluations += 1
-            self.best = max(self.best, value)
-            trial.report(value, self.evaluations)
+            trial.report(float(self.parent.last_mean_reward), self.evaluations)
             if trial.should_prune():
                 self.pruned = True
                 return False

@@ -19,19 +19,14 @@ from pathlib import Path
 import numpy as np
 
 from baselines.stats import summary
-from baselines.sweep import RUN_RECORD, load_sweep
+from baselines.sweep import RUN_RECORD, load_sweep, score_run
 from descent_env.files import write_atomic
 
 
 def final_scores(args: tuple[str, str, list[str], int]) -> list[float]:
-    from descent_env.bench.evaluate import run_task
-    from descent_env.bench.optima import stored_optima
-
     folder, suite, names, episodes = args
-    records = stored_optima(suite)
-    return [
-        run_task(str(Path(folder) / "model.zip"), suite, t, episodes, records.get(t))["score"] for t in names
-    ]
+    scoring = {"model": "final", "tasks": names, "episodes": episodes}
+    return [t["score"] for t in score_run(Path(folder), suite, scoring)["tasks"]]
 
 
 def main(argv: list[str] | None = None) -> int:
