@@ -71,6 +71,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument(
         "--env", action="append", default=[], metavar="FIELD=VALUE", help="an EnvConfig field (JSON value)"
     )
+    t.add_argument(
+        "--threads", type=number(1, 256, integer=True), help="torch threads (default: torch's, the cores)"
+    )
     t.add_argument("--json", action="store_true", help="print best.json")
     t.set_defaults(func=_tune)
 
@@ -88,7 +91,8 @@ def _sweep(args: argparse.Namespace) -> int:
             print(
                 f"{job['folder']}: {tr['algo']} on {tr['road']}, {tr['timesteps']:,} steps, seed {tr['seed']}"
             )
-        print(f"{len(sweep.rows) * len(sweep.seeds)} runs, scored on {len(sweep.tasks)} {sweep.split} tasks")
+        k = len(sweep.tasks)
+        print(f"{len(sweep.rows) * len(sweep.seeds)} runs, scored on {k} {sweep.split} task{'s' * (k != 1)}")
         return 0
     processes = args.processes
     executor = make_executor(args.ray, processes) if args.ray or processes else None
@@ -118,7 +122,7 @@ def _tune(args: argparse.Namespace) -> int:
     result = tune(args.algo, args.out, road=args.road, trials=args.trials, timeout_s=args.timeout_s,
                   timesteps=args.timesteps, eval_steps=args.eval_steps, eval_road=args.eval_road,
                   env_kwargs=env_kwargs, n_envs=args.n_envs, seed=args.seed,
-                  startup_trials=args.startup_trials)  # fmt: skip
+                  startup_trials=args.startup_trials, threads=args.threads)  # fmt: skip
     if args.json:
         print(json.dumps(result, indent=2))
     else:

@@ -11,6 +11,7 @@ road's returns over training),
 
 from __future__ import annotations
 
+import copy
 import inspect
 import json
 import shutil
@@ -139,8 +140,8 @@ def train(
         vec = VecNormalize(vec, norm_obs=False, norm_reward=True, gamma=kwargs["gamma"])
     if algo == "ppo":  # a rollout of n_steps per rider; keep the batch a divisor of it
         kwargs["batch_size"] = min(kwargs["batch_size"], kwargs["n_steps"] * n)
-    model = _algo_class(algo)(
-        "MlpPolicy", vec, seed=seed, verbose=0, device="cpu", **(kwargs | schedules | noise)
+    model = _algo_class(algo)(  # a copy: SB3's SAC adds use_sde to policy_kwargs, in place
+        "MlpPolicy", vec, seed=seed, verbose=0, device="cpu", **(copy.deepcopy(kwargs) | schedules | noise)
     )
     formats = ["csv"]
     try:

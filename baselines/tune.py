@@ -49,12 +49,12 @@ def _off_policy(trial) -> dict[str, Any]:
         "learning_rate": trial.suggest_float("learning_rate", 1e-5, 2e-3, log=True),
         "batch_size": trial.suggest_categorical("batch_size", [128, 256, 512]),
         "buffer_size": trial.suggest_categorical("buffer_size", [100_000, 300_000, 1_000_000]),
-        "learning_starts": trial.suggest_categorical("learning_starts", [1_000, 5_000, 10_000]),
+        "learning_starts": trial.suggest_categorical("learning_starts", [1_000, 2_000, 5_000, 10_000]),
         "gamma": trial.suggest_categorical("gamma", [0.98, 0.99, 0.995, 0.998]),
         "tau": trial.suggest_categorical("tau", [0.005, 0.01, 0.02]),
         "train_freq": train_freq,
         "gradient_steps": train_freq,
-        "policy_kwargs": {"net_arch": NETS[trial.suggest_categorical("net_arch", ["medium", "big"])]},
+        "policy_kwargs": {"net_arch": NETS[trial.suggest_categorical("net_arch", list(NETS))]},
     }
 
 
@@ -109,9 +109,11 @@ def tune(
     n_envs: int | None = None,
     seed: int = 0,
     startup_trials: int = 5,
+    threads: int | None = None,
 ) -> dict[str, Any]:
     """Search ``algo``'s hyperparameters on the train task ``road`` (see the module
-    docstring); returns what ``OUT/best.json`` holds."""
+    docstring); returns what ``OUT/best.json`` holds. ``threads``: torch's threads (two
+    searches side by side on two cores: one each)."""
     import optuna
 
     from baselines.sweep import train_env
@@ -130,20 +132,25 @@ def tune(
     check_number("tune: eval_steps", eval_steps, 1, 1e9, integer=True)
     check_number("tune: seed", seed, 0, 2**31 - 1, integer=True)
     check_number("tune: startup_trials", startup_trials, 0, 10_000, integer=True)
+    check_number("tune: threads", threads, 1, 256, integer=True, optional=True)
+    if threads is not None:
+        import torch
+
+        torch.set_num_threads(threads)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     base_road, kwargs = train_env(road, env_kwargs or {})
 
     def objective(trial) -> float:
         params = SAMPLERS[algo](trial)
+        trial.set_user_attr("sb3", params)
         report = _pruning_callback(trial)
         t0 = time.perf_counter()
         train(base_road, algo, timesteps, seed, out / "trials" / f"{trial.number:04d}", env_kwargs=kwargs,
               eval_road=eval_road, eval_freq_steps=eval_steps, eval_episodes=1, n_envs=n_envs,
-              progress_bar=False, overrides=params, checkpoint_freq_steps=timesteps, after_eval=report,
-              optimum=False)  # fmt: skip
+              progress_bar=False, overrides=params, checkpoint_freq_steps=timesteps,
+              after_eval=report, optimum=False)  # fmt: skip
         trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 1))
-        trial.set_user_attr("sb3", params)
         if report.pruned:
             raise optuna.TrialPruned()
         if report.evaluations == 0:

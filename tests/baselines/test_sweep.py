@@ -186,6 +186,16 @@ def test_td3_exploration_noise_is_recorded_and_its_model_loads(tmp_path) -> None
         train("redebus", "ppo", 300, 0, tmp_path / "ppo", eval_road=None, overrides={"action_noise_std": 0.1})
 
 
+def test_sac_leaves_the_sb3_arguments_it_was_given_as_they_were(tmp_path) -> None:
+    """SB3's SAC adds ``use_sde`` to ``policy_kwargs`` in place: a sweep's record of the
+    arguments would then differ from its file, and the sweep would refuse its own runs."""
+    overrides = {"learning_starts": 100, "policy_kwargs": {"net_arch": [8, 8]}}
+    run = train("redebus", "sac", 200, 0, tmp_path / "sac", eval_road=None, n_envs=1, progress_bar=False,
+                overrides=overrides, optimum=False)  # fmt: skip
+    assert overrides == {"learning_starts": 100, "policy_kwargs": {"net_arch": [8, 8]}}
+    assert json.loads((run / "meta.json").read_text())["sb3_kwargs"]["policy_kwargs"] == {"net_arch": [8, 8]}
+
+
 class _Trial:
     """What the pruning callback needs of an Optuna trial: it prunes at the 2nd report."""
 
@@ -237,3 +247,5 @@ def test_a_tiny_optuna_search_writes_its_best_and_resumes(tmp_path) -> None:
         tune("ppo", tmp_path, road="redebus")
     with pytest.raises(ValueError, match="timeout_s: must"):
         tune("ppo", tmp_path, timeout_s=float("nan"))
+    with pytest.raises(ValueError, match="threads: must"):
+        tune("ppo", tmp_path, threads=0)
