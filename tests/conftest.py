@@ -50,3 +50,14 @@ def envelopes():
     from descent_env.physics.params import BRAKING_STRATEGIES, RiderBike
 
     return {b: Envelope.for_rider(RiderBike(braking=b)) for b in BRAKING_STRATEGIES}
+
+
+@pytest.fixture
+def local_ray():
+    """A local Ray of two CPUs with a small object store (the tasks pass small records; the
+    default, 30 % of the memory, may fall back to a file of that size in /tmp where /dev/shm
+    is small), shut down after the test."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, object_store_memory=100 * 2**20)
+    yield ray
+    ray.shutdown()

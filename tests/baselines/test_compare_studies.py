@@ -115,18 +115,13 @@ def test_robustness_plans_the_mpc_at_the_planning_mu() -> None:
         check_spec(want)
 
 
-def test_local_processes_and_ray_give_the_serial_results() -> None:
+def test_local_processes_and_ray_give_the_serial_results(local_ray) -> None:
+    from baselines.executor import RayExecutor
+
     tasks = [{"env_kwargs": {"road": "redebus"}, "controller": "heuristic", "seed": k} for k in range(2)]
     serial = LocalExecutor(1).map(rollout_task, tasks)
     assert LocalExecutor(2).map(rollout_task, tasks) == serial
-    ray = pytest.importorskip("ray")
-    from baselines.executor import RayExecutor
-
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    try:
-        assert RayExecutor().map(rollout_task, tasks) == serial
-    finally:
-        ray.shutdown()
+    assert RayExecutor().map(rollout_task, tasks) == serial
 
 
 def test_rollout_cli_json(capsys: pytest.CaptureFixture[str]) -> None:

@@ -146,16 +146,11 @@ def test_a_sweep_again_reuses_its_runs_rescores_them_and_refuses_other_settings(
     assert model.stat().st_mtime_ns == stamp
 
 
-def test_a_sweep_on_a_local_ray_gives_the_local_result(tiny_sweep, tmp_path) -> None:
-    ray = pytest.importorskip("ray")
+def test_a_sweep_on_a_local_ray_gives_the_local_result(tiny_sweep, tmp_path, local_ray) -> None:
     from baselines.executor import RayExecutor
 
     sweep, _, local = tiny_sweep
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    try:
-        result = run_sweep(sweep, tmp_path / "ray", RayExecutor())
-    finally:
-        ray.shutdown()
+    result = run_sweep(sweep, tmp_path / "ray", RayExecutor())
     assert [r["tasks"] for r in result["runs"]] == [r["tasks"] for r in local["runs"]]
 
 
