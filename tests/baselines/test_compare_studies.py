@@ -115,12 +115,13 @@ def test_robustness_plans_the_mpc_at_the_planning_mu() -> None:
         check_spec(want)
 
 
-def test_local_processes_and_ray_give_the_serial_results(local_ray) -> None:
-    from baselines.executor import RayExecutor
-
+def test_local_processes_and_ray_give_the_serial_results(request: pytest.FixtureRequest) -> None:
     tasks = [{"env_kwargs": {"road": "redebus"}, "controller": "heuristic", "seed": k} for k in range(2)]
     serial = LocalExecutor(1).map(rollout_task, tasks)
     assert LocalExecutor(2).map(rollout_task, tasks) == serial
+    request.getfixturevalue("local_ray")  # skips here, after the local checks, without Ray
+    from baselines.executor import RayExecutor
+
     assert RayExecutor().map(rollout_task, tasks) == serial
 
 
