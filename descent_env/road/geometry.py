@@ -23,7 +23,30 @@ def project_to_polyline(
     _, near = cKDTree(vertices).query(points, k=k)
     near = near.reshape(len(points), k)
     cand = np.concatenate([near - 1, near], axis=1).clip(0, nseg - 1)  # (m, 2k) segments
-    a = vertices[cand]  # (m, 2k, d)
+    return _nearest_of(points, vertices, cand)
+
+
+def project_in_windows(
+    points: np.ndarray, vertices: np.ndarray, first: np.ndarray, last: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nearest point on the polyline ``vertices`` (n, d) for each of ``points`` (m, d),
+    among the segments ``first[i]`` … ``last[i]`` only (indices of segments j → j+1): the
+    projection of a point that is known to lie near a stretch of the line, which a nearer
+    branch elsewhere (a road passing over itself) cannot capture. Returns what
+    :func:`project_to_polyline` returns."""
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    vertices = np.asarray(vertices, dtype=float)
+    nseg = len(vertices) - 1
+    first = np.clip(np.asarray(first, dtype=int), 0, nseg - 1)
+    last = np.clip(np.maximum(np.asarray(last, dtype=int), first), 0, nseg - 1)
+    width = int((last - first).max()) + 1
+    cand = np.minimum(first[:, None] + np.arange(width), last[:, None])  # (m, width) segments
+    return _nearest_of(points, vertices, cand)
+
+
+def _nearest_of(points: np.ndarray, vertices: np.ndarray, cand: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The nearest of the candidate segments ``cand`` (m, c) of each point."""
+    a = vertices[cand]  # (m, c, d)
     ab = vertices[cand + 1] - a
     ap = points[:, None, :] - a
     t = np.clip(np.sum(ap * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-300), 0.0, 1.0)

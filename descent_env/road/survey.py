@@ -7,9 +7,10 @@ road (GPS errors drift over tens of metres rather than jump), fitted by the same
 and smoothing as an imported GPX ride. Heights, widths and bank are the true ones (maps take
 heights from a terrain model and give a road's edges by its width), so the survey's error is
 in its line: heading and curvature. It is returned on the true road's arc-length grid: each
-true grid point takes the survey's values at its projection onto the surveyed centerline,
-so s means the same place on both (a braking point planned at s = 300 m is where the rider
-is at s = 300 m).
+true grid point takes the survey's values at its projection onto the surveyed centerline
+(onto the stretch of it about the same arc length, so that a road passing over itself is
+not read off its other branch), so s means the same place on both (a braking point
+planned at s = 300 m is where the rider is at s = 300 m).
 """
 
 from __future__ import annotations
@@ -19,9 +20,14 @@ from scipy.ndimage import gaussian_filter1d
 
 from descent_env.road.files import SMOOTHING
 from descent_env.road.fit import fit_ribbon
-from descent_env.road.geometry import project_to_polyline
+from descent_env.road.geometry import project_in_windows
 from descent_env.road.ribbon import Road
 
+#: each true point is projected onto the survey within ± (WINDOW_SIGMAS σ + WINDOW_M) of the
+#: arc length it would have there (scaled by the lengths' ratio): far wider than the survey's
+#: local drift along the road (a few σ), far narrower than the arc length between branches
+#: that pass over one another (140 m in Sa Calobra's knot)
+WINDOW_SIGMAS, WINDOW_M = 10.0, 10.0
 _SURVEYED = ("heading_rad", "pitch_rad", "dheading_radpm", "dpitch_radpm", "dbank_radpm")
 
 
@@ -61,9 +67,15 @@ def surveyed_road(
         width_left_m=road.interp(s_fix, "width_left_m"), width_right_m=road.interp(s_fix, "width_right_m"),
         smoothing=SMOOTHING["gpx"], spacing_m=road.spacing_m,
     )  # fmt: skip
-    # where each true grid point lies on the survey: the projection, kept increasing
+    # where each true grid point lies on the survey: its projection onto the stretch of the
+    # survey about the same arc length (the nearest point overall can lie on another branch
+    # where the road passes over itself: Sa Calobra's 270° knot), kept increasing
     centre = np.column_stack([survey.x_m, survey.y_m, survey.z_m])
-    j, t, _ = project_to_polyline(road.world(road.s_m, 0.0), centre)
+    expect = survey.s_m[0] + (road.s_m - road.s_m[0]) * (survey.length_m / road.length_m)
+    window = WINDOW_SIGMAS * sigma_m + WINDOW_M
+    first = np.searchsorted(survey.s_m, expect - window) - 1
+    last = np.searchsorted(survey.s_m, expect + window)
+    j, t, _ = project_in_windows(road.world(road.s_m, 0.0), centre, first, last)
     s_survey = np.maximum.accumulate(survey.s_m[j] + t * np.diff(survey.s_m)[j])
     fields = {k: np.interp(s_survey, survey.s_m, getattr(survey, k)) for k in _SURVEYED}
     return Road(

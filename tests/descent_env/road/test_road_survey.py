@@ -8,6 +8,7 @@ import pytest
 from descent_env.env import DescentEnv
 from descent_env.road.bundled import load_road
 from descent_env.road.survey import correlated_noise, surveyed_road
+from descent_env.road.synthetic import arc, build_road, straight
 
 
 def _rms(a: np.ndarray) -> float:
@@ -43,6 +44,27 @@ def test_survey_error_grows_with_the_gps_error() -> None:
     assert np.abs(same.omega_z - other.omega_z).max() > 1e-3
     with pytest.raises(ValueError, match="sigma_m"):
         surveyed_road(road, -1.0)
+
+
+def test_survey_of_a_road_passing_over_itself_keeps_its_loop() -> None:
+    # a 270° left loop of radius 20 m whose exit passes 3 m under its entry (Sa Calobra's
+    # knot): 150 m east, the loop, 150 m south, crossing the entry straight at s = 130 m
+    # (above) and s = 264 m (2.7 m below); the map must turn the loop where the road does
+    road = build_road(
+        [straight(150.0), arc(1.5 * np.pi * 20.0, 20.0), straight(150.0)], name="knot",
+        grade_profile=((0.0, 0.02),), width_left_m=2.0, width_right_m=2.0,
+    )  # fmt: skip
+    k = np.searchsorted(road.s_m, [130.0, 264.2])
+    assert np.hypot(*(road.world(road.s_m[k], 0.0)[0, :2] - road.world(road.s_m[k], 0.0)[1, :2])) < 1.5
+    turned = lambda r, a, b: float(np.sum(r.omega_z[(r.s_m >= a) & (r.s_m < b)]) * r.spacing_m)  # noqa: E731
+    assert turned(road, 100.0, 330.0) == pytest.approx(1.5 * np.pi, abs=0.06)
+    for seed in range(6):
+        survey = surveyed_road(road, 2.0, seed=seed)
+        # a GPS error of 2 m turns the map's heading by up to ~0.4 rad (measured), never by
+        # the 90° between the branches that cross, and the map turns the whole loop
+        error = np.angle(np.exp(1j * (survey.heading_rad - road.heading_rad)))
+        assert np.abs(error).max() < 0.6, seed
+        assert turned(survey, 100.0, 330.0) == pytest.approx(1.5 * np.pi, abs=0.6), seed
 
 
 def test_env_rides_the_true_road_and_previews_the_survey() -> None:
