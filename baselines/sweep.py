@@ -28,7 +28,7 @@ The file::
 A row may also set ``eval_road``, ``eval_steps``, ``eval_episodes`` and ``model``. Run folders go to
 ``OUT/<row>/s<seed>``; each finished run writes ``sweep_run.json`` there, and a sweep
 run again reuses every run whose training settings are unchanged (re-scoring it when only
-the scoring changed) and refuses one trained with other settings. The table:
+the scoring or the package's version changed) and refuses one trained with other settings. The table:
 ``OUT/sweep.json``, ``OUT/runs.csv``, ``OUT/summary.md``, ``OUT/learning_curves.png``.
 """
 
@@ -46,6 +46,7 @@ import sys
 import time
 import tomllib
 from dataclasses import dataclass
+from importlib.metadata import version as package_version
 from pathlib import Path
 from typing import Any
 
@@ -112,6 +113,9 @@ class Sweep:
                     "tasks": list(self.tasks),
                     "episodes": self.episodes,
                     "model": r.model,
+                    # a run scored by another release is scored again (its tasks' maps,
+                    # the evaluation itself may have been mended since)
+                    "descent": package_version("descent"),
                 },
                 "threads": threads,
             }  # fmt: skip

@@ -32,7 +32,8 @@ from descent_env.physics.params import RiderBike
 META = "meta.json"
 #: the EnvConfig fields that lay out what an agent observes and what its actions mean
 #: (recorded in its meta.json): an env must match its training in these
-LAYOUT_FIELDS = ("preview_m", "speed_preview", "line_preview", "heading_scale_rad", "residual_line_scale")
+LAYOUT_FIELDS = ("preview_m", "speed_preview", "line_preview", "heading_scale_rad", "residual_line_scale",
+                 "residual_line_margin_mps2")  # fmt: skip
 
 
 def _algo_class(name: str):

@@ -73,6 +73,10 @@ class EnvConfig:
     # LineController, planned on the map): applied = the line's + this × action, in the
     # action scales' units (before the envelope clips)
     residual_line_scale: float = 0.0
+    # the residual's line controller's g-g margin (on top of gg_margin_mps2): a wider margin,
+    # a slower base that finishes more roads (the line at 0.5 rides every test road but one,
+    # at 0.3 it crashes on Arcalis, docs/BENCHMARK.md), leaving the agent the speed to find
+    residual_line_margin_mps2: float = LINE_MARGIN_MPS2
     # observation 1 is χ / this: π/2 maps the crash limit to about ±1, but the heading errors
     # that matter on a 3 m road (1-3°) then read ±0.01-0.03; 0.1 rad reads them ±0.2-0.5
     heading_scale_rad: float = math.pi / 2
@@ -135,6 +139,7 @@ class EnvConfig:
         num("survey_noise_m", 0.0, 50.0)
         num("survey_seed", 0, 2**63 - 1, integer=True)
         num("residual_line_scale", 0.0, 10.0)
+        num("residual_line_margin_mps2", 0.0, 10.0)
         num("heading_scale_rad", 0.0, math.pi, low_open=True)
         for name in ("random_start", "procedural", "speed_preview", "line_preview"):
             if not isinstance(getattr(self, name), bool):

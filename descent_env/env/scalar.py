@@ -36,7 +36,8 @@ class DescentEnv(gym.Env):
     action corrects a planner's (residual RL): the request is the line controller's
     (:class:`~descent_env.heuristic.LineController`, its plan :func:`line_plan` on the map,
     tracked by :func:`~descent_env.tracking.tracking_accel`) plus c × the action, in the
-    same units, clipped to ±1 of the scales; a zero action rides as the line controller.
+    same units, clipped to ±1 of the scales; a zero action rides as the line controller
+    (its g-g margin ``residual_line_margin_mps2``, default :data:`LINE_MARGIN_MPS2`).
 
     ## Observation Space
     ``Box(-10, 10, (8 + C P,), float32)``, P preview points of C channels (5; 6 with
@@ -234,7 +235,9 @@ class DescentEnv(gym.Env):
         if not np.isfinite(a).all():
             raise ValueError(f"DescentEnv.step: action must be finite, got {a.ravel().tolist()}")
         if self.config.residual_line_scale > 0:
-            profile, plan = line_plan(self.map_road, self.base_envelope, self.config)
+            profile, plan = line_plan(
+                self.map_road, self.base_envelope, self.config, self.config.residual_line_margin_mps2
+            )
             a = _with_base(a, profile.s_m, plan, np.array([self._s]), self._state[None, :], self.config)
         out = advance(
             self.road, self.envelope, self.config, np.array([self._s]), self._state[None, :], a, None
@@ -307,4 +310,6 @@ class DescentEnv(gym.Env):
         """The line controller's plan on the current map (None without the residual)."""
         if not self.config.residual_line_scale > 0:
             return None
-        return line_plan(self.map_road, self.base_envelope, self.config)[1]
+        return line_plan(
+            self.map_road, self.base_envelope, self.config, self.config.residual_line_margin_mps2
+        )[1]

@@ -7,15 +7,16 @@ road (GPS errors drift over tens of metres rather than jump), fitted by the same
 and smoothing as an imported GPX ride. Heights, widths and bank are the true ones (maps take
 heights from a terrain model and give a road's edges by its width), so the survey's error is
 in its line: heading and curvature. It is returned on the true road's arc-length grid: each
-true grid point takes the survey's values at its projection onto the surveyed centerline
-(onto the stretch of it about the same arc length, so that a road passing over itself is
-not read off its other branch), so s means the same place on both (a braking point
-planned at s = 300 m is where the rider is at s = 300 m).
+true grid point takes the survey's values where its fix lies on the survey (each fix
+projected onto the stretch of the survey about the same arc length, interpolated between
+fixes), so s means the same place on both (a braking point planned at s = 300 m is where
+the rider is at s = 300 m).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.interpolate import PchipInterpolator
 from scipy.ndimage import gaussian_filter1d
 
 from descent_env.road.files import SMOOTHING
@@ -23,11 +24,12 @@ from descent_env.road.fit import fit_ribbon
 from descent_env.road.geometry import project_in_windows
 from descent_env.road.ribbon import Road
 
-#: each true point is projected onto the survey within ± (WINDOW_SIGMAS σ + WINDOW_M) of the
+#: each fix is projected onto the survey within ± (WINDOW_SIGMAS σ + WINDOW_M) of the
 #: arc length it would have there (scaled by the lengths' ratio): far wider than the survey's
 #: local drift along the road (a few σ), far narrower than the arc length between branches
 #: that pass over one another (140 m in Sa Calobra's knot)
 WINDOW_SIGMAS, WINDOW_M = 10.0, 10.0
+_RATES = ("dheading_radpm", "dpitch_radpm", "dbank_radpm")
 _SURVEYED = ("heading_rad", "pitch_rad", "dheading_radpm", "dpitch_radpm", "dbank_radpm")
 
 
@@ -67,17 +69,27 @@ def surveyed_road(
         width_left_m=road.interp(s_fix, "width_left_m"), width_right_m=road.interp(s_fix, "width_right_m"),
         smoothing=SMOOTHING["gpx"], spacing_m=road.spacing_m,
     )  # fmt: skip
-    # where each true grid point lies on the survey: its projection onto the stretch of the
-    # survey about the same arc length (the nearest point overall can lie on another branch
-    # where the road passes over itself: Sa Calobra's 270° knot), kept increasing
+    # where each place of the road lies on the survey: where its own fix lies on the fitted
+    # map (the fit passes within its smoothing of each fix), projected onto the stretch of the
+    # map about the same arc length, kept increasing, and interpolated between the fixes.
+    # Projecting the true grid instead reads a place off the wrong leg of a hairpin the
+    # survey displaced (a 5 m hairpin of Sa Calobra lost 2/3 of its turn) and off the other
+    # branch where the road passes over itself (its 270° knot: the map had no loop)
     centre = np.column_stack([survey.x_m, survey.y_m, survey.z_m])
-    expect = survey.s_m[0] + (road.s_m - road.s_m[0]) * (survey.length_m / road.length_m)
+    expect = survey.s_m[0] + (s_fix - s_fix[0]) * (survey.length_m / road.length_m)
     window = WINDOW_SIGMAS * sigma_m + WINDOW_M
     first = np.searchsorted(survey.s_m, expect - window) - 1
     last = np.searchsorted(survey.s_m, expect + window)
-    j, t, _ = project_in_windows(road.world(road.s_m, 0.0), centre, first, last)
-    s_survey = np.maximum.accumulate(survey.s_m[j] + t * np.diff(survey.s_m)[j])
+    j, t, _ = project_in_windows(xyz, centre, first, last)
+    s_at_fix = np.maximum.accumulate(survey.s_m[j] + t * np.diff(survey.s_m)[j])
+    warp = PchipInterpolator(s_fix, s_at_fix)  # monotone, with a continuous slope
+    s_survey = warp(road.s_m)
     fields = {k: np.interp(s_survey, survey.s_m, getattr(survey, k)) for k in _SURVEYED}
+    # the map's rates per metre of the road's own grid: the survey's, times its metres per
+    # metre of road, so that the map turns by its heading's change (∫ dθ/ds ds = Δθ)
+    stretch = warp.derivative()(road.s_m)
+    for k in _RATES:
+        fields[k] = fields[k] * stretch
     return Road(
         name=survey.name, s_m=road.s_m, x_m=road.x_m, y_m=road.y_m, z_m=road.z_m, bank_rad=road.bank_rad,
         width_left_m=road.width_left_m, width_right_m=road.width_right_m, closed=road.closed,

@@ -140,6 +140,18 @@ def test_a_sweep_again_reuses_its_runs_rescores_them_and_refuses_other_settings(
     assert model.stat().st_mtime_ns == stamp  # not trained again
     assert [t["task"] for t in rescored["runs"][0]["tasks"]] == ["redebus-mu80"]
     assert rescored["runs"][0]["tasks"][0] == first["runs"][0]["tasks"][1]
+    # a record scored by another release of descent is scored again (the model is kept)
+    record = out / "ppo" / "s0" / "sweep_run.json"
+    old = json.loads(record.read_text())
+    record.write_text(
+        json.dumps(old | {"scoring": old["scoring"] | {"descent": "0.0.1"}, "mean_score": -1.0})
+    )
+    assert (
+        run_sweep(fewer, out, LocalExecutor(1))["runs"][0]["mean_score"] == rescored["runs"][0]["mean_score"]
+    )
+    assert (
+        json.loads(record.read_text())["scoring"]["descent"] != "0.0.1" and model.stat().st_mtime_ns == stamp
+    )
     longer = load_sweep(_file(tmp_path, TINY.replace("timesteps = 512", "timesteps = 1024")))
     with pytest.raises(ValueError, match="holds a run trained with other timesteps"):
         run_sweep(longer, out, LocalExecutor(1))

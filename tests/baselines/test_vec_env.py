@@ -58,6 +58,7 @@ def test_pooled_procedural_riders_match_the_scalar_env_on_their_roads() -> None:
         "speed_preview": True,
         "line_preview": True,
         "residual_line_scale": 0.25,
+        "residual_line_margin_mps2": 0.6,
     }
     vec = make_vec_env(2, seed=3, **kw)
     assert isinstance(vec, DescentSB3VecEnv)

@@ -52,6 +52,8 @@ ENV_CASES = [
     (dict(procedural=True, procedural_radius_m=(0.0, 10.0)), "EnvConfig.procedural_radius_m: must lie in"),
     (dict(survey_noise_m=INF), "EnvConfig.survey_noise_m: must be a finite number"),
     (dict(residual_line_scale=-1), "EnvConfig.residual_line_scale: must lie in"),
+    (dict(residual_line_margin_mps2=float("nan")), "EnvConfig.residual_line_margin_mps2: must"),
+    (dict(residual_line_margin_mps2=-0.1), "EnvConfig.residual_line_margin_mps2: must lie in"),
     (dict(random_start="yes"), "EnvConfig.random_start: must be True or False"),
     (dict(road=""), "EnvConfig.road: must be a road's name or file"),
     (dict(road_pool=("",)), "EnvConfig.road_pool: must be a tuple of road names"),

@@ -452,14 +452,23 @@ def test_line_preview_is_the_maps_minimum_curvature_line_and_its_speed(envelopes
 def test_the_residual_env_adds_the_agents_correction_to_the_line_controller(envelopes) -> None:
     from descent_env.controllers.heuristic import LineController
 
-    for road in ("redebus", "l218-like"):
-        plain, residual = make(road=road).unwrapped, make(road=road, residual_line_scale=0.25).unwrapped
-        line = LineController(plain)
+    for road, margin in (("redebus", None), ("l218-like", None), ("redebus", 0.8)):
+        plain = make(road=road).unwrapped
+        more = {} if margin is None else {"residual_line_margin_mps2": margin}
+        residual = make(road=road, residual_line_scale=0.25, **more).unwrapped
+        line = LineController(plain, **({} if margin is None else {"margin_mps2": margin}))
         expected = run_episode(plain, line, seed=0)
         # a zero correction rides as the line controller does, step for step (to its float32)
         got = run_episode(residual, lambda obs: np.zeros(2, dtype=np.float32), seed=0)
         assert got == pytest.approx(expected, rel=1e-7)
         assert expected["finished"]
+    # a wider margin is a slower base (the reference: the line controller at the default)
+    assert expected["time_s"] > run_episode(plain, LineController(plain), seed=0)["time_s"] * 1.01
+    plain, residual = (
+        make(road="l218-like").unwrapped,
+        make(road="l218-like", residual_line_scale=0.25).unwrapped,
+    )
+    line = LineController(plain)  # (on l218-like the line's first request lies within the scales)
     residual.reset(seed=0)
     plain.reset(seed=0)
     a = np.array([0.4, -0.2], dtype=np.float32)

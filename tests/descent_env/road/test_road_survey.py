@@ -64,7 +64,15 @@ def test_survey_of_a_road_passing_over_itself_keeps_its_loop() -> None:
         # the 90° between the branches that cross, and the map turns the whole loop
         error = np.angle(np.exp(1j * (survey.heading_rad - road.heading_rad)))
         assert np.abs(error).max() < 0.6, seed
-        assert turned(survey, 100.0, 330.0) == pytest.approx(1.5 * np.pi, abs=0.6), seed
+        assert turned(survey, 100.0, 330.0) == pytest.approx(1.5 * np.pi, abs=0.35), seed
+        # and the map is a ribbon of its own: its curvature integrates to its heading's change
+        heading = np.unwrap(survey.heading_rad)
+        for a, b in ((100.0, 330.0), (0.0, 150.0), (150.0, 250.0)):
+            ia, ib = np.searchsorted(road.s_m, [a, b])
+            change = heading[ib] - heading[ia]
+            assert np.trapezoid(survey.omega_z[ia : ib + 1], road.s_m[ia : ib + 1]) == pytest.approx(
+                change, abs=0.02
+            )
 
 
 def test_env_rides_the_true_road_and_previews_the_survey() -> None:
