@@ -75,6 +75,16 @@ def test_survey_of_a_road_passing_over_itself_keeps_its_loop() -> None:
             )
 
 
+@pytest.mark.parametrize("name", ["redebus", "sa-calobra", "mount-panorama", "arcalis"])
+def test_the_benchmarks_gps_maps_head_where_their_roads_do(name) -> None:
+    # the -gps2 tasks' maps (σ 2 m, seed 1): within 0.35 rad of the road's heading everywhere
+    # (measured 0.24-0.27); before 0.6.0 Sa Calobra's knot and a 5 m hairpin were read off
+    # the survey's other branch (errors of 3.1 and 1.4 rad)
+    road = load_road(name)
+    survey = surveyed_road(road, 2.0, seed=1)
+    assert np.abs(np.angle(np.exp(1j * (survey.heading_rad - road.heading_rad)))).max() < 0.35
+
+
 def test_env_rides_the_true_road_and_previews_the_survey() -> None:
     true, noisy = DescentEnv(), DescentEnv(survey_noise_m=2.0, survey_seed=1)
     a, b = true.reset(seed=0)[0], noisy.reset(seed=0)[0]
