@@ -46,7 +46,6 @@ import sys
 import time
 import tomllib
 from dataclasses import dataclass
-from importlib.metadata import version as package_version
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +53,7 @@ import numpy as np
 
 from baselines.hyperparams import ALGOS
 from descent_env.bench.suite import DEFAULT_SUITE, SPLITS, TEST, TRAIN, tasks
+from descent_env.cli import package_version
 from descent_env.errors import check_number
 from descent_env.files import write_atomic
 
@@ -115,7 +115,7 @@ class Sweep:
                     "model": r.model,
                     # a run scored by another release is scored again (its tasks' maps,
                     # the evaluation itself may have been mended since)
-                    "descent": package_version("descent"),
+                    "descent": package_version(),
                 },
                 "threads": threads,
             }  # fmt: skip

@@ -30,16 +30,16 @@ def project_in_windows(
     points: np.ndarray, vertices: np.ndarray, first: np.ndarray, last: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nearest point on the polyline ``vertices`` (n, d) for each of ``points`` (m, d),
-    among the segments ``first[i]`` … ``last[i]`` only (indices of segments j → j+1): the
-    projection of a point that is known to lie near a stretch of the line, which a nearer
-    branch elsewhere (a road passing over itself) cannot capture. Returns what
-    :func:`project_to_polyline` returns."""
+    among the segments ``first[i]`` … ``last[i]`` only (indices of segments j → j+1, clipped
+    to the polyline's; ``last`` below ``first`` means ``first`` alone): the projection of a
+    point known to lie near a stretch of the line, which a nearer branch elsewhere (a road
+    passing over itself) cannot capture. Returns what :func:`project_to_polyline` returns."""
     points = np.atleast_2d(np.asarray(points, dtype=float))
     vertices = np.asarray(vertices, dtype=float)
     nseg = len(vertices) - 1
     first = np.clip(np.asarray(first, dtype=int), 0, nseg - 1)
     last = np.clip(np.maximum(np.asarray(last, dtype=int), first), 0, nseg - 1)
-    width = int((last - first).max()) + 1
+    width = int((last - first).max(initial=0)) + 1
     cand = np.minimum(first[:, None] + np.arange(width), last[:, None])  # (m, width) segments
     return _nearest_of(points, vertices, cand)
 

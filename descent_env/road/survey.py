@@ -24,13 +24,15 @@ from descent_env.road.fit import fit_ribbon
 from descent_env.road.geometry import project_in_windows
 from descent_env.road.ribbon import Road
 
-#: each fix is projected onto the survey within ± (WINDOW_SIGMAS σ + WINDOW_M) of the
-#: arc length it would have there (scaled by the lengths' ratio): far wider than the survey's
-#: local drift along the road (a few σ), far narrower than the arc length between branches
-#: that pass over one another (140 m in Sa Calobra's knot)
-WINDOW_SIGMAS, WINDOW_M = 10.0, 10.0
-_RATES = ("dheading_radpm", "dpitch_radpm", "dbank_radpm")
-_SURVEYED = ("heading_rad", "pitch_rad", "dheading_radpm", "dpitch_radpm", "dbank_radpm")
+#: each fix is projected onto the survey within ± (WINDOW_SIGMAS σ + WINDOW_M) of the arc
+#: length the fixes' own path gives it (scaled to the survey's length): wider than that
+#: estimate's error (measured: up to 3.6 m at σ 2 m on the bundled roads), far narrower
+#: than the arc length between branches that pass over one another (140 m in Sa Calobra's
+#: knot) up to σ of about 40 m
+WINDOW_SIGMAS, WINDOW_M = 3.0, 10.0
+MIN_STRETCH = 0.1  # survey metres per metre of road, at least
+_RATES = ("dheading_radpm", "dpitch_radpm")
+_SURVEYED = ("heading_rad", "pitch_rad", *_RATES)  # (bank is the road's own, as its widths)
 
 
 def correlated_noise(n: int, sigma: float, correlation: float, rng: np.random.Generator) -> np.ndarray:
@@ -76,12 +78,16 @@ def surveyed_road(
     # survey displaced (a 5 m hairpin of Sa Calobra lost 2/3 of its turn) and off the other
     # branch where the road passes over itself (its 270° knot: the map had no loop)
     centre = np.column_stack([survey.x_m, survey.y_m, survey.z_m])
-    expect = survey.s_m[0] + (s_fix - s_fix[0]) * (survey.length_m / road.length_m)
+    chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xyz, axis=0), axis=1))])
+    expect = survey.s_m[0] + chord * (survey.length_m / chord[-1])  # the fixes' own path, scaled
     window = WINDOW_SIGMAS * sigma_m + WINDOW_M
     first = np.searchsorted(survey.s_m, expect - window) - 1
     last = np.searchsorted(survey.s_m, expect + window)
     j, t, _ = project_in_windows(xyz, centre, first, last)
-    s_at_fix = np.maximum.accumulate(survey.s_m[j] + t * np.diff(survey.s_m)[j])
+    # increasing, at least MIN_STRETCH survey metres per metre of road: a fix projected
+    # behind its predecessor (a survey far noisier than the road is wide) leaves no flat step
+    s_raw = survey.s_m[j] + t * np.diff(survey.s_m)[j]
+    s_at_fix = np.maximum.accumulate(s_raw - MIN_STRETCH * s_fix) + MIN_STRETCH * s_fix
     warp = PchipInterpolator(s_fix, s_at_fix)  # monotone, with a continuous slope
     s_survey = warp(road.s_m)
     fields = {k: np.interp(s_survey, survey.s_m, getattr(survey, k)) for k in _SURVEYED}
@@ -90,8 +96,12 @@ def surveyed_road(
     stretch = warp.derivative()(road.s_m)
     for k in _RATES:
         fields[k] = fields[k] * stretch
+    if road.closed:  # one place at both ends of a loop: its first node's values (the heading
+        for k in _SURVEYED:  # a whole number of turns on, as the road's)
+            fields[k][-1] = fields[k][0] + (getattr(road, k)[-1] - getattr(road, k)[0])
     return Road(
         name=survey.name, s_m=road.s_m, x_m=road.x_m, y_m=road.y_m, z_m=road.z_m, bank_rad=road.bank_rad,
+        dbank_radpm=road.dbank_radpm,
         width_left_m=road.width_left_m, width_right_m=road.width_right_m, closed=road.closed,
         smoothing=survey.smoothing, source=survey.source,
         notes=(*road.notes, f"surveyed: fixes every {spacing_m:g} m, error {sigma_m:g} m over "

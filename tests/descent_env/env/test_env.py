@@ -462,8 +462,11 @@ def test_the_residual_env_adds_the_agents_correction_to_the_line_controller(enve
         got = run_episode(residual, lambda obs: np.zeros(2, dtype=np.float32), seed=0)
         assert got == pytest.approx(expected, rel=1e-7)
         assert expected["finished"]
-    # a wider margin is a slower base (the reference: the line controller at the default)
-    assert expected["time_s"] > run_episode(plain, LineController(plain), seed=0)["time_s"] * 1.01
+    # a wider margin is a slower base (the last pass: redebus at 0.8 against the default)
+    assert (
+        margin == 0.8
+        and expected["time_s"] > run_episode(plain, LineController(plain), seed=0)["time_s"] * 1.01
+    )
     plain, residual = (
         make(road="l218-like").unwrapped,
         make(road="l218-like", residual_line_scale=0.25).unwrapped,

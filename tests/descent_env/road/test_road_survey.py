@@ -60,7 +60,7 @@ def test_survey_of_a_road_passing_over_itself_keeps_its_loop() -> None:
     assert turned(road, 100.0, 330.0) == pytest.approx(1.5 * np.pi, abs=0.06)
     for seed in range(6):
         survey = surveyed_road(road, 2.0, seed=seed)
-        # a GPS error of 2 m turns the map's heading by up to ~0.4 rad (measured), never by
+        # a GPS error of 2 m turns the map's heading by up to 0.26 rad (measured), never by
         # the 90° between the branches that cross, and the map turns the whole loop
         error = np.angle(np.exp(1j * (survey.heading_rad - road.heading_rad)))
         assert np.abs(error).max() < 0.6, seed
@@ -77,9 +77,10 @@ def test_survey_of_a_road_passing_over_itself_keeps_its_loop() -> None:
 
 @pytest.mark.parametrize("name", ["redebus", "sa-calobra", "mount-panorama", "arcalis"])
 def test_the_benchmarks_gps_maps_head_where_their_roads_do(name) -> None:
-    # the -gps2 tasks' maps (σ 2 m, seed 1): within 0.35 rad of the road's heading everywhere
+    # the bundled real roads surveyed as the -gps2 tasks survey them (σ 2 m, seed 1; arcalis
+    # has no such task): within 0.35 rad of the road's heading everywhere
     # (measured 0.24-0.27); before 0.6.0 Sa Calobra's knot and a 5 m hairpin were read off
-    # the survey's other branch (errors of 3.1 and 1.4 rad)
+    # the survey's other branch (errors of 3.1 and 1.4 rad), arcalis's hairpins 0.68 rad
     road = load_road(name)
     survey = surveyed_road(road, 2.0, seed=1)
     assert np.abs(np.angle(np.exp(1j * (survey.heading_rad - road.heading_rad)))).max() < 0.35
