@@ -52,6 +52,13 @@ def envelopes():
     return {b: Envelope.for_rider(RiderBike(braking=b)) for b in BRAKING_STRATEGIES}
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The tests that start a local Ray run last: a Ray driver keeps about ten native
+    threads after ``ray.shutdown()``, and the envelope build forks its pool from the test
+    process; a fork after them hung a child on a lock one of them held (seen here, 0.6.0)."""
+    items.sort(key=lambda item: item.get_closest_marker("ray") is not None)
+
+
 @pytest.fixture
 def local_ray():
     """A local Ray of two CPUs with a small object store (the tasks pass small records; the

@@ -115,6 +115,7 @@ def test_robustness_plans_the_mpc_at_the_planning_mu() -> None:
         check_spec(want)
 
 
+@pytest.mark.ray
 def test_local_processes_and_ray_give_the_serial_results(request: pytest.FixtureRequest) -> None:
     tasks = [{"env_kwargs": {"road": "redebus"}, "controller": "heuristic", "seed": k} for k in range(2)]
     serial = LocalExecutor(1).map(rollout_task, tasks)
