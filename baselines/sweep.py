@@ -103,6 +103,7 @@ class Sweep:
 
     def jobs(self, out: Path, threads: int = 1) -> list[dict[str, Any]]:
         """One task for the executor per row × seed (plain values)."""
+        release = package_version()
         return [
             {
                 "row": r.name,
@@ -115,7 +116,7 @@ class Sweep:
                     "model": r.model,
                     # a run scored by another release is scored again (its tasks' maps,
                     # the evaluation itself may have been mended since)
-                    "descent": package_version(),
+                    "descent": release,
                 },
                 "threads": threads,
             }  # fmt: skip

@@ -64,6 +64,12 @@ def line_plan(
     return derived(road, ("line plan", envelope.rider, inset, margin, cfg.v0_mps), build)
 
 
+def residual_plan(road: Road, envelope: Envelope, cfg: EnvConfig) -> tuple[QssProfile, np.ndarray]:
+    """The plan of the line controller under the residual action: :func:`line_plan` with
+    ``residual_line_margin_mps2``."""
+    return line_plan(road, envelope, cfg, cfg.residual_line_margin_mps2)
+
+
 def _with_base(a: np.ndarray, s_grid: np.ndarray, plan: np.ndarray, s: np.ndarray, y: np.ndarray,
                cfg: EnvConfig) -> np.ndarray:  # fmt: skip
     """The residual env's action: the line controller's (as a share of the action scales),

@@ -10,7 +10,7 @@ import numpy as np
 
 from descent_env.env import episodes
 from descent_env.env.config import OBS_BOUND, EnvConfig, preview_channels, step_cap
-from descent_env.env.core import _extras, _with_base, advance, info_arrays, line_plan, observe, qss_speed
+from descent_env.env.core import _extras, _with_base, advance, info_arrays, observe, qss_speed, residual_plan
 from descent_env.envelope.query import Envelope
 from descent_env.road.bundled import load_road
 from descent_env.road.ribbon import Road
@@ -235,9 +235,7 @@ class DescentEnv(gym.Env):
         if not np.isfinite(a).all():
             raise ValueError(f"DescentEnv.step: action must be finite, got {a.ravel().tolist()}")
         if self.config.residual_line_scale > 0:
-            profile, plan = line_plan(
-                self.map_road, self.base_envelope, self.config, self.config.residual_line_margin_mps2
-            )
+            profile, plan = residual_plan(self.map_road, self.base_envelope, self.config)
             a = _with_base(a, profile.s_m, plan, np.array([self._s]), self._state[None, :], self.config)
         out = advance(
             self.road, self.envelope, self.config, np.array([self._s]), self._state[None, :], a, None
@@ -310,6 +308,4 @@ class DescentEnv(gym.Env):
         """The line controller's plan on the current map (None without the residual)."""
         if not self.config.residual_line_scale > 0:
             return None
-        return line_plan(
-            self.map_road, self.base_envelope, self.config, self.config.residual_line_margin_mps2
-        )[1]
+        return residual_plan(self.map_road, self.base_envelope, self.config)[1]

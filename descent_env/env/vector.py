@@ -16,8 +16,8 @@ from descent_env.env.core import (
     advance,
     extra_channels,
     info_arrays,
-    line_plan,
     observe,
+    residual_plan,
 )
 from descent_env.env.scalar import DescentEnv
 from descent_env.road.ribbon import Road
@@ -80,8 +80,7 @@ class DescentVectorEnv(gym.vector.VectorEnv):
                 _per_cell(self._joined(roads, lambda r: extra_channels(r, base, cfg)))
                 if preview_channels(cfg) > 5 else None
             )  # fmt: skip
-            margin = cfg.residual_line_margin_mps2
-            plan = (lambda r: line_plan(r, base, cfg, margin)[1]) if cfg.residual_line_scale > 0 else None
+            plan = (lambda r: residual_plan(r, base, cfg)[1]) if cfg.residual_line_scale > 0 else None
             self._plan = self._joined(roads, plan) if plan else None
         else:
             self.road, self.map_road = self.single.road, self.single.map_road
