@@ -30,6 +30,7 @@ from descent_env.physics import dynamics as dyn
 from descent_env.physics.params import GRAVITY_MPS2, RiderBike
 from descent_env.planning.qss import QssProfile, qss_profile
 from descent_env.road.ribbon import Road
+from descent_env.solvers import solve
 from ocp.solution import Solution
 
 V_SCALE = 10.0
@@ -251,7 +252,7 @@ def solve_min_time(
 
     # ------------------------------------------------------------------ solve
     t0 = time.perf_counter()
-    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **({"p": road_p} if parametric else {}))
+    sol = solve(solver, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **({"p": road_p} if parametric else {}))
     solve_s = time.perf_counter() - t0
     stats = solver.stats()
 

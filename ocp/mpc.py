@@ -35,6 +35,7 @@ from descent_env.physics.loads import Loads
 from descent_env.physics.params import GRAVITY_MPS2
 from descent_env.planning.qss import qss_profile
 from descent_env.planning.tracking import tracking_accel
+from descent_env.solvers import solve
 from ocp.min_time import (
     A_SCALE,
     CHI_MAX_RAD,
@@ -310,8 +311,8 @@ class MpcController:
 
     @staticmethod
     def _solved(solver, args: dict) -> dict | None:
-        """IPOPT's result, None when it did not converge."""
-        out = solver(**args)
+        """IPOPT's result, None when it did not converge (KeyboardInterrupt on Ctrl-C)."""
+        out = solve(solver, **args)
         return out if solver.stats()["success"] else None
 
     @property

@@ -15,13 +15,14 @@ ROOT = Path(__file__).resolve().parents[1]
 #: What each room of descent_env may import (besides itself); ocp and baselines above.
 ALLOWED = {
     "errors": set(),
+    "solvers": set(),
     "paths": set(),
     "files": set(),
     "physics": {"errors", "paths", "files"},
     "road": {"errors", "paths", "files"},
     "figures": {"road", "errors", "files"},
-    "envelope": {"physics", "errors", "paths", "files"},
-    "planning": {"physics", "road", "envelope", "errors"},
+    "envelope": {"physics", "errors", "paths", "files", "solvers"},
+    "planning": {"physics", "road", "envelope", "errors", "solvers"},
     "env": {"physics", "road", "envelope", "planning", "figures", "errors", "files"},
     "controllers": {"physics", "road", "envelope", "planning", "env", "errors"},
     "bench": {

@@ -25,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sys
 import time
 from functools import lru_cache
 from pathlib import Path
@@ -36,6 +37,7 @@ from descent_env.envelope.model import tyre_equations
 from descent_env.envelope.query import table_digest
 from descent_env.paths import cache_root
 from descent_env.physics.params import RiderBike
+from descent_env.solvers import solve
 
 TABLE_VERSION = 2  # 2: the table carries the SHA-256 of its numbers
 N_DIRECTIONS = 2880  # 0.125°: the spline rounds the shape's corners within 1e-3
@@ -189,7 +191,7 @@ def solve_shape(
         )
         lbg = np.concatenate([np.zeros(solver.n_eq), np.full(solver.n_ineq, -np.inf)])
         ubg = np.zeros(solver.n_eq + solver.n_ineq)
-        sol = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        sol = solve(solver, x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = solver.stats()
         statuses[case] = stats["return_status"]
         if not stats["success"]:
@@ -205,6 +207,13 @@ def solve_shape(
             f"g-g table: no feasible case for mu={mu} in {int(np.isnan(best).sum())} directions"
         )
     return best, statuses
+
+
+def _ray_is_running() -> bool:
+    """Whether this process is a Ray driver or worker (its gRPC threads make fork unsafe:
+    a forked pool child waited for ever on a futex after a local Ray ran in-process)."""
+    ray = sys.modules.get("ray")
+    return ray is not None and bool(getattr(ray, "is_initialized", lambda: False)())
 
 
 def build_table(
@@ -223,6 +232,8 @@ def build_table(
     chunks = [beta[i : i + _CHUNK] for i in range(0, n_directions, _CHUNK)]
     jobs = [(rider, float(mu), chunk, c) for mu in mu_grid for chunk in chunks]
     workers = min(len(jobs), os.cpu_count() or 1) if processes is None else processes
+    if workers > 1 and _ray_is_running():
+        workers = 1  # a fork of a process with Ray's native threads can hang on their locks
     if workers > 1:
         import multiprocessing as mp
 

@@ -28,6 +28,7 @@ import numpy as np
 
 from descent_env.physics.loads import Loads
 from descent_env.physics.params import GRAVITY_MPS2, RiderBike
+from descent_env.solvers import solve
 
 # parameter vector of the NLP, in this order
 _P = ("h", "w", "b", "mu", "drag", "power", "gx", "gy", "gz", "az", "sin_a", "cos_a", "a0x", "a0y")
@@ -165,7 +166,7 @@ def solve_boundary(
         lbg = [0.0] * 6 + [-INF] * 3 + ([0.0] if ee else [])
         ubg = [0.0] * ng
         solver = _solver(ee)
-        sol = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        sol = solve(solver, x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = solver.stats()
         status = stats["return_status"]
         statuses.append(f"{case}: {status}")

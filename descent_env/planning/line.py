@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from descent_env.road.ribbon import Road
+from descent_env.solvers import solve
 
 #: The share of the squared curvature per m² of offset that keeps the programme strictly
 #: convex (on straights any straight line would do; this picks the centre).
@@ -47,7 +48,7 @@ def min_curvature_line(road: Road, inset_m: float) -> np.ndarray:
         "line", "ipopt", {"x": n, "f": 0.5 * ca.bilin(h, n, n) + ca.dot(ca.DM(gradient), n), "g": ends},
         {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-10}},
     )  # fmt: skip
-    result = solver(x0=0.0, lbx=lo, ubx=hi, lbg=0.0, ubg=0.0)
+    result = solve(solver, x0=0.0, lbx=lo, ubx=hi, lbg=0.0, ubg=0.0)
     status = solver.stats()["return_status"]
     if not solver.stats()["success"]:
         raise RuntimeError(f"min_curvature_line on {road.name}: IPOPT did not converge ({status})")

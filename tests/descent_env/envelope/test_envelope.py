@@ -229,3 +229,21 @@ def test_an_unwritable_cache_still_answers(monkeypatch, tmp_path) -> None:
     with pytest.warns(UserWarning, match="cannot cache the g-g table"):
         env = Envelope.for_rider(RiderBike(mu=0.75), **SMALL)
     assert env.limits(Loads(v_mps=10.0))["max_brake_mps2"] > 5
+
+
+def test_table_is_built_without_fork_beside_a_running_ray(monkeypatch) -> None:
+    """A forked pool hung after a local Ray ran in the process: the build stays in it."""
+    import multiprocessing
+    import sys
+    from types import SimpleNamespace
+
+    import descent_env.envelope.build as gt
+
+    def no_fork(*args, **kwargs):
+        raise AssertionError("forked beside a running Ray")
+
+    monkeypatch.setitem(sys.modules, "ray", SimpleNamespace(is_initialized=lambda: True))
+    monkeypatch.setattr(multiprocessing, "get_context", no_fork)
+    table = gt.build_table(RiderBike(), mu_grid=(0.75,), n_directions=2 * gt._CHUNK, processes=2)
+    assert table["rho_tau"].shape == (1, 2 * gt._CHUNK)
+    assert np.isfinite(table["rho_tau"]).all()

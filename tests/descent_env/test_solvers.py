@@ -1,0 +1,68 @@
+"""Ctrl-C during an IPOPT solve stops the program (CasADi alone turns it into a failed solve
+and returns)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import casadi as ca
+import pytest
+
+from descent_env.solvers import solve
+
+
+class _Slow(ca.Callback):
+    """f(x) = (x - 3)², each evaluation taking 20 ms: IPOPT runs for seconds."""
+
+    def __init__(self) -> None:
+        ca.Callback.__init__(self)
+        self.construct("slow", {"enable_fd": True})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def eval(self, arg):
+        time.sleep(0.02)
+        return [(arg[0] - 3) ** 2]
+
+
+def _slow_solver():
+    x = ca.MX.sym("x")
+    slow = _Slow()
+    opts = {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-300,
+            "max_iter": 10_000, "hessian_approximation": "limited-memory"}}  # fmt: skip
+    return ca.nlpsol("slow", "ipopt", {"x": x, "f": slow(x)}, opts), slow
+
+
+def test_sigint_during_a_solve_raises_keyboard_interrupt_and_restores_the_handler():
+    solver, _keep = _slow_solver()
+    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        solve(solver, x0=-50.0)
+    assert time.perf_counter() - t0 < 5.0  # stopped, not solved to max_iter
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_casadi_alone_swallows_the_interrupt():
+    """Why :func:`solve` exists: the bare call returns a failed solve instead of raising."""
+    solver, _keep = _slow_solver()
+    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    solver(x0=-50.0)
+    assert not solver.stats()["success"]
+    assert solver.stats()["return_status"] == "NonIpopt_Exception_Thrown"
+
+
+def test_a_solve_without_interrupt_returns_the_solution():
+    x = ca.MX.sym("x")
+    solver = ca.nlpsol("q", "ipopt", {"x": x, "f": (x - 3) ** 2}, {"print_time": False,
+                       "ipopt": {"print_level": 0, "sb": "yes"}})  # fmt: skip
+    assert float(solve(solver, x0=0.0)["x"]) == pytest.approx(3.0)
