@@ -65,6 +65,8 @@ class EnvConfig:
     # the road with this horizontal error (m, std; road_survey.surveyed_road), the ride from the road
     survey_noise_m: float = 0.0
     survey_seed: int = 0
+    # on procedural roads: the share of the pool's roads seen through a survey (each its own)
+    survey_share: float = 1.0
     # a sixth preview channel: the centerline's quasi-steady speed limit (descent_env.qss)
     speed_preview: bool = False
     # two more: the minimum-curvature line's offset and its quasi-steady speed (descent_env.line)
@@ -138,6 +140,7 @@ class EnvConfig:
             raise ValueError(f"EnvConfig.road_pool: must be a tuple of road names, got {self.road_pool!r}")
         num("survey_noise_m", 0.0, 50.0)
         num("survey_seed", 0, 2**63 - 1, integer=True)
+        num("survey_share", 0.0, 1.0)
         num("residual_line_scale", 0.0, 10.0)
         num("residual_line_margin_mps2", 0.0, 10.0)
         num("heading_scale_rad", 0.0, math.pi, low_open=True)

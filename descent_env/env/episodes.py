@@ -10,6 +10,7 @@ from descent_env.env.config import EnvConfig
 from descent_env.env.core import qss_speed
 from descent_env.envelope.query import Envelope
 from descent_env.road.ribbon import Road
+from descent_env.road.survey import surveyed_road
 from descent_env.road.synthetic import procedural_road
 
 
@@ -31,6 +32,18 @@ def procedural(seed: int, cfg: EnvConfig, pooled: bool) -> Road:
     ranges = {name: tuple(getattr(cfg, f"procedural_{name}"))
               for name in ("radius_m", "width_m", "grade", "straight_m", "angle_deg")}  # fmt: skip
     return build(seed, cfg.procedural_length_m, **ranges)
+
+
+def pool_map(road: Road, k: int, cfg: EnvConfig) -> Road:
+    """The map procedural road ``k`` (a pool's index or a fresh road's seed) is observed
+    through: with ``survey_noise_m``, on a ``survey_share`` of the roads, its own GPS survey
+    (:func:`surveyed_road`), both drawn from (``survey_seed``, k); else the road itself."""
+    if not cfg.survey_noise_m:
+        return road
+    rng = np.random.default_rng((cfg.survey_seed, k))
+    if rng.uniform() >= cfg.survey_share:
+        return road
+    return surveyed_road(road, cfg.survey_noise_m, seed=int(rng.integers(2**63)))
 
 
 def safe_start(road: Road, envelope: Envelope, cfg: EnvConfig, s_m: float, mu: float) -> float:

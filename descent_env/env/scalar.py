@@ -56,7 +56,9 @@ class DescentEnv(gym.Env):
     the quasi-steady speed along that line / 20 m/s. Clipped to ±10. Noisy road data: with
     ``survey_noise_m`` > 0 the preview is read from a GPS survey of the road
     (:func:`descent_env.road_survey.surveyed_road`, seeded by ``survey_seed``;
-    ``env.map_road``) while the rider rides, and entries 0-7 describe, the true road;
+    ``env.map_road``) while the rider rides, and entries 0-7 describe, the true road; on
+    procedural roads, a ``survey_share`` of them (default all) each through its own survey
+    (drawn from ``survey_seed`` and the road's pool index or seed, the same on every visit);
     ``preview_noise`` adds white noise on the scaled road preview instead.
 
     ## Rewards
@@ -130,14 +132,17 @@ class DescentEnv(gym.Env):
         self._trail: list[np.ndarray] = []
         self.config = cfg = replace(EnvConfig(), **kwargs)
         self.road: Road = episodes.procedural(0, cfg, pooled=False) if cfg.procedural else load_road(cfg.road)
-        if cfg.survey_noise_m and cfg.procedural:
-            raise ValueError("DescentEnv: survey_noise_m needs a fixed road, not procedural roads")
         if cfg.road_pool and not (cfg.procedural and cfg.procedural_pool):
             raise ValueError(
                 "DescentEnv: road_pool joins a procedural pool (procedural=True, procedural_pool=K)"
             )
         self._named_pool = [load_road(name) for name in cfg.road_pool]
-        self.map_road: Road = surveyed_road(self.road, cfg.survey_noise_m, seed=cfg.survey_seed)
+        self.map_road: Road = (
+            episodes.pool_map(self.road, 0, cfg)
+            if cfg.procedural
+            else surveyed_road(self.road, cfg.survey_noise_m, seed=cfg.survey_seed)
+        )
+        self._pool_maps: dict[int, Road] = {}  # each pool road's map, built once
         self.base_envelope = Envelope.for_rider(cfg.rider)
         self.envelope = self.base_envelope
         self._check(cfg)
@@ -196,9 +201,13 @@ class DescentEnv(gym.Env):
                 named = k >= cfg.procedural_pool
                 pooled = self._named_pool[k - cfg.procedural_pool] if named else None
                 self.road = pooled or episodes.procedural(k, cfg, pooled=True)
+                if k not in self._pool_maps:
+                    self._pool_maps[k] = episodes.pool_map(self.road, k, cfg)
+                self.map_road = self._pool_maps[k]
             else:
-                self.road = episodes.procedural(int(self.np_random.integers(2**31)), cfg, pooled=False)
-            self.map_road = self.road  # (no survey noise on procedural roads)
+                k = int(self.np_random.integers(2**31))
+                self.road = episodes.procedural(k, cfg, pooled=False)
+                self.map_road = episodes.pool_map(self.road, k, cfg)
             self.max_steps = step_cap(cfg, self.road.length_m)
         s0 = float(self.np_random.uniform(0, 0.8 * self.road.length_m)) if cfg.random_start else 0.0
         self._s = s0

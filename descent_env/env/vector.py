@@ -74,14 +74,17 @@ class DescentVectorEnv(gym.vector.VectorEnv):
             roads = [episodes.procedural(k, cfg, pooled=True) for k in range(cfg.procedural_pool)]
             self._pool_roads = roads = roads + self.single._named_pool
             self.road, self._starts, self._ends = concatenate(roads, f"{len(roads)} pooled roads")
+            maps = [episodes.pool_map(r, k, cfg) for k, r in enumerate(roads)]  # as DescentEnv's
             self.map_road = self.road
+            if any(m is not r for m, r in zip(maps, roads, strict=True)):
+                self.map_road = concatenate(maps, f"the maps of {len(roads)} pooled roads")[0]
             base = self.single.base_envelope
-            self._extra = (  # each road's own channels and plan, on its stretch of the joined grid
-                _per_cell(self._joined(roads, lambda r: extra_channels(r, base, cfg)))
+            self._extra = (  # each map's own channels and plan, on its road's stretch of the joined grid
+                _per_cell(self._joined(maps, lambda r: extra_channels(r, base, cfg)))
                 if preview_channels(cfg) > 5 else None
             )  # fmt: skip
             plan = (lambda r: residual_plan(r, base, cfg)[1]) if cfg.residual_line_scale > 0 else None
-            self._plan = self._joined(roads, plan) if plan else None
+            self._plan = self._joined(maps, plan) if plan else None
         else:
             self.road, self.map_road = self.single.road, self.single.map_road
             self._starts, self._ends = np.zeros(1), np.array([self.road.length_m])

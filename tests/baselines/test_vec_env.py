@@ -47,11 +47,17 @@ def test_make_vec_env_falls_back_to_monitored_envs_for_procedural_roads() -> Non
     assert vec.reset().shape == (2, vec.observation_space.shape[0])
 
 
-def test_pooled_procedural_riders_match_the_scalar_env_on_their_roads() -> None:
+@pytest.mark.parametrize("survey", [{}, {"survey_noise_m": 2.0}], ids=["map", "surveys"])
+def test_pooled_procedural_riders_match_the_scalar_env_on_their_roads(survey) -> None:
     """Riders batched on a pool of procedural roads: each rider draws the road a scalar env
     with the same pool and seed draws, and rides it the same (the pool's joined road is
-    resampled on a 1 m grid: agreement to the interpolation, not bit for bit)."""
+    resampled on a 1 m grid: agreement to the interpolation, not bit for bit); with
+    surveys, each pool road's preview and line plan read from the same survey (whose
+    curvature changes faster: where the preview is held at the finish the joined grid,
+    up to 1 m short, reads it that much early)."""
+    atol = 2e-2 if survey else 2e-3
     kw = {
+        **survey,
         "procedural": True,
         "procedural_pool": 5,
         "procedural_length_m": 600.0,
@@ -68,7 +74,7 @@ def test_pooled_procedural_riders_match_the_scalar_env_on_their_roads() -> None:
     for i, env in enumerate(singles):
         o, _ = env.reset(seed=3 + i)
         assert core._end[i] - core._start[i] == pytest.approx(env.road.length_m, abs=1.0)
-        np.testing.assert_allclose(obs[i], o, atol=2e-3)
+        np.testing.assert_allclose(obs[i], o, atol=atol)
     # a constant correction to the line controller's action: its ride to the end, a finish or a crash
     a = np.tile(np.array([[0.1, 0.0]], dtype=np.float32), (2, 1))
     ended = [False, False]
@@ -86,5 +92,5 @@ def test_pooled_procedural_riders_match_the_scalar_env_on_their_roads() -> None:
             assert reward[i] == pytest.approx(r, rel=1e-3, abs=0.5 if done[i] else 0.0) or early
             ended[i] = bool(done[i])
             if not done[i]:
-                np.testing.assert_allclose(obs[i], o, atol=2e-3)
+                np.testing.assert_allclose(obs[i], o, atol=atol)
     assert all(ended)

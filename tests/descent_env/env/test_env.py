@@ -508,3 +508,42 @@ def test_same_step_autoreset_reports_as_gymnasiums_sync_env() -> None:
         )
     assert n_info["final_info"]["crashed"][0] and not n_info["crashed"][0]
     np.testing.assert_array_equal(n_info["_final_info"], s_info["_final_info"])
+
+
+@pytest.mark.parametrize("pool", [12, 0], ids=["pool", "fresh"])
+def test_procedural_roads_seen_through_surveys_on_their_share(envelopes, pool) -> None:
+    """With survey_noise_m on procedural roads, a share of the roads is previewed from a
+    GPS survey (each road its own, the same on every visit) while the rider rides the road:
+    the rider's entries 0-7 are a clean env's, the preview is the survey's."""
+    from descent_env.env import DescentEnv
+
+    kw = {"procedural": True, "procedural_pool": pool, "procedural_length_m": 400.0, "random_start": True}
+    noisy = DescentEnv(**kw, survey_noise_m=3.0, survey_share=0.5, survey_seed=7)
+    clean = DescentEnv(**kw)
+    seen: dict[float, object] = {}
+    surveyed = plain = 0
+    for episode in range(16):
+        o_noisy, _ = noisy.reset(seed=episode)
+        o_clean, _ = clean.reset(seed=episode)
+        road = noisy.road
+        assert np.array_equal(road.s_m, clean.road.s_m) and np.array_equal(
+            road.heading_rad, clean.road.heading_rad
+        )
+        np.testing.assert_array_equal(o_noisy[:8], o_clean[:8])  # the ride: on the true road
+        if noisy.map_road is road:
+            plain += 1
+            np.testing.assert_array_equal(o_noisy, o_clean)
+            continue
+        surveyed += 1
+        assert np.array_equal(noisy.map_road.s_m, road.s_m)  # on the road's grid
+        gap = np.abs(np.angle(np.exp(1j * (noisy.map_road.heading_rad - road.heading_rad))))
+        assert 0.005 < gap.max() < 0.6  # a 3 m survey: off by some, not lost
+        assert not np.allclose(o_noisy[8:], o_clean[8:])
+        if pool:  # a pool road's survey is drawn once: the same map when it comes again
+            key = float(road.heading_rad.sum())
+            assert seen.setdefault(key, noisy.map_road) is noisy.map_road
+    assert surveyed >= 3 and plain >= 3  # share 0.5 of 16 episodes
+    everyone = DescentEnv(**kw, survey_noise_m=3.0)  # share 1 (default): every road
+    for episode in range(4):
+        everyone.reset(seed=episode)
+        assert everyone.map_road is not everyone.road
