@@ -132,7 +132,7 @@ def rider_gg(road: Road, envelope: Envelope, mapped: RideOnRoad, run: Run,
     t_all, inverse = np.unique(mapped.t_s[near], return_inverse=True)
     xy = np.column_stack([np.bincount(inverse, mapped.xy_m[near, k]) / np.bincount(inverse) for k in (0, 1)])
     t = np.linspace(run.t_start_s, run.t_end_s, max(int(10 * run.time_s), 50))
-    s, n, _ = plan_to_road(road, lowpass(t_all, xy, fit.speed_wavelength_s)(t))
+    s, n, _ = plan_to_road(road, lowpass(t_all, xy, fit.speed_wavelength_s)(t), t)
     s_fit, n_fit = lowpass(t, s, fit.speed_wavelength_s), lowpass(t, n, fit.speed_wavelength_s)
     s, n = s_fit(t), n_fit(t)
     f = path_forces(road, s, s_fit(t, 1), s_fit(t, 2), n, n_fit(t, 1), n_fit(t, 2))

@@ -34,16 +34,27 @@ def procedural(seed: int, cfg: EnvConfig, pooled: bool) -> Road:
     return build(seed, cfg.procedural_length_m, **ranges)
 
 
+#: Surveys drawn for a procedural road until one is a ribbon (one that does not fold)
+SURVEY_DRAWS = 10
+
+
 def pool_map(road: Road, k: int, cfg: EnvConfig) -> Road:
     """The map procedural road ``k`` (a pool's index or a fresh road's seed) is observed
     through: with ``survey_noise_m``, on a ``survey_share`` of the roads, its own GPS survey
-    (:func:`surveyed_road`), both drawn from (``survey_seed``, k); else the road itself."""
+    (:func:`surveyed_road`), both drawn from (``survey_seed``, k); else the road itself.
+    A survey that folds (:attr:`Road.folds`: a fit's end curling at a bend of the finish
+    made a 3 m radius on a 3.2 m lane) is drawn again, up to :data:`SURVEY_DRAWS` times,
+    then the road is seen through itself."""
     if not cfg.survey_noise_m:
         return road
     rng = np.random.default_rng((cfg.survey_seed, k))
     if rng.uniform() >= cfg.survey_share:
         return road
-    return surveyed_road(road, cfg.survey_noise_m, seed=int(rng.integers(2**63)))
+    for _ in range(SURVEY_DRAWS):
+        survey = surveyed_road(road, cfg.survey_noise_m, seed=int(rng.integers(2**63)))
+        if not survey.folds:
+            return survey
+    return road
 
 
 def safe_start(road: Road, envelope: Envelope, cfg: EnvConfig, s_m: float, mu: float) -> float:

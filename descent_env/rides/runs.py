@@ -1,7 +1,9 @@
 """Recorded rides on a road: map GPS fixes to (s, n), find the downhill runs, time them.
 
-Each fix (in time order) is projected in plan onto the road's centerline; fixes farther
-than ``max_offset_m`` from it are off the road and ignored. A run is a pass from the gate
+Each fix (in time order) is projected in plan onto the road's centerline, near where the
+last fix on the road was (within what a rider rides in the time between them): where the
+road passes over itself or doubles back in a hairpin, the other branch may be nearer in
+plan. Fixes farther than ``max_offset_m`` from the road are off it and ignored. A run is a pass from the gate
 at ``start_m`` to the gate at ``end_m`` with s growing (the road runs downhill), on
 on-road fixes (off-road ones skipped) without a gap longer than ``max_gap_s``; it is timed by the
 gate crossings, interpolated linearly in time between the two fixes on either side.
@@ -14,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from descent_env.errors import RoadDataError
-from descent_env.road.geometry import project_to_polyline
+from descent_env.road.geometry import project_in_windows, project_to_polyline
 from descent_env.road.ribbon import Road
 from descent_env.road.track import Track
 
@@ -54,7 +56,7 @@ def map_to_road(road: Road, ride: Track, max_offset_m: float = 15.0) -> RideOnRo
         )
     ride = ride.in_time_order()
     xy = ride.xyz(road.origin_deg)[:, :2]
-    s, n, d = plan_to_road(road, xy)
+    s, n, d = plan_to_road(road, xy, ride.time_s, max_offset_m)
     on = d <= max_offset_m
     if not on.any():
         raise RoadDataError(
@@ -65,11 +67,33 @@ def map_to_road(road: Road, ride: Track, max_offset_m: float = 15.0) -> RideOnRo
     return RideOnRoad(ride.time_s, np.where(on, s, np.nan), np.where(on, n, np.nan), d, xy)
 
 
-def plan_to_road(road: Road, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+#: Faster than any rider rides a descent: how far along the road a fix may be from the last
+MAX_SPEED_MPS = 40.0
+
+
+def plan_to_road(
+    road: Road, xy: np.ndarray, t_s: np.ndarray | None = None, max_offset_m: float = 15.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(s, n, plan distance) of plan points (k, 2) in the road's frame: the nearest point
-    of the centerline in plan, and the signed offset from it (left positive)."""
-    j, t, d = project_to_polyline(xy, np.column_stack([road.x_m, road.y_m]))
+    of the centerline in plan, and the signed offset from it (left positive). With times
+    ``t_s`` (increasing) the points are a ride's: each is projected within
+    :data:`MAX_SPEED_MPS` × the time since the last point within ``max_offset_m`` of the
+    road, plus ``max_offset_m``, of that point's s (else, when none of that stretch is
+    within ``max_offset_m``, onto the whole road)."""
+    vertices = np.column_stack([road.x_m, road.y_m])
+    j, t, d = project_to_polyline(xy, vertices)
     s = road.s_m[j] + t * road.spacing_m
+    if t_s is not None:
+        last = None  # the last point on the road
+        for i in range(len(s)):
+            reach = MAX_SPEED_MPS * (t_s[i] - t_s[last]) + max_offset_m if last is not None else 0.0
+            if last is not None and abs(s[i] - s[last]) > reach:  # out of reach: the nearest within it
+                window = (np.array([s[last] - reach, s[last] + reach]) - road.s_m[0]) / road.spacing_m
+                jw, tw, dw = project_in_windows(xy[i], vertices, [int(window[0])], [int(np.ceil(window[1]))])
+                if dw[0] <= max_offset_m:
+                    s[i], d[i] = road.s_m[jw[0]] + tw[0] * road.spacing_m, dw[0]
+            if d[i] <= max_offset_m:
+                last = i
     heading = road.interp(s, "heading_rad")
     n = (xy[:, 0] - np.interp(s, road.s_m, road.x_m)) * -np.sin(heading) + (
         xy[:, 1] - np.interp(s, road.s_m, road.y_m)

@@ -215,6 +215,14 @@ class Road:
     def width_m(self) -> np.ndarray:
         return self.width_left_m + self.width_right_m
 
+    @property
+    def folds(self) -> bool:
+        """Whether an edge comes near the centre of curvature somewhere (1 − w Ω_z ≤ 0.05 on
+        the inner side, the bound of :func:`descent_env.planning.qss.line_geometry`): a bend
+        tighter than the road is wide, where the ribbon's (s, n) frame folds."""
+        inner = np.where(self.omega_z > 0, self.width_left_m, self.width_right_m)
+        return bool((1 - inner * np.abs(self.omega_z) <= 0.05).any())
+
     # ------------------------------------------------------------------ queries
     def interp(self, s: np.ndarray | float, name: str) -> np.ndarray:
         """Linear interpolation of the grid quantity ``name`` (a field or ``omega_*``,

@@ -547,3 +547,22 @@ def test_procedural_roads_seen_through_surveys_on_their_share(envelopes, pool) -
     for episode in range(4):
         everyone.reset(seed=episode)
         assert everyone.map_road is not everyone.road
+
+
+def test_a_survey_that_folds_is_drawn_again() -> None:
+    """Pool road 90 of the board's train roads: its first 2 m survey curls at the finish
+    (a 2.2 m radius on a 3.2 m lane, where no line fits); the map is the next draw."""
+    from descent_env.env import episodes
+    from descent_env.env.config import EnvConfig
+    from descent_env.road.survey import surveyed_road
+
+    ranges = {"radius_m": (4.0, 150.0), "width_m": (3.0, 7.0), "grade": (-0.07, 0.14),
+              "straight_m": (3.0, 300.0), "angle_deg": (5.0, 180.0)}  # fmt: skip
+    cfg = EnvConfig(procedural=True, procedural_pool=512, survey_noise_m=2.0,
+                    **{f"procedural_{k}": v for k, v in ranges.items()})  # fmt: skip
+    road = episodes.procedural(90, cfg, pooled=True)
+    rng = np.random.default_rng((0, 90))
+    rng.uniform()
+    assert surveyed_road(road, 2.0, seed=int(rng.integers(2**63))).folds
+    survey = episodes.pool_map(road, 90, cfg)
+    assert survey is not road and not survey.folds

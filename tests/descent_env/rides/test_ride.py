@@ -128,3 +128,36 @@ def test_a_fit_file_gives_the_runs_of_the_same_ride_in_gpx(tmp_path) -> None:
     broken.write_bytes((tmp_path / "ride.fit").read_bytes()[:-7] + b"\x00" * 7)
     with pytest.raises(RoadDataError, match="not a valid FIT file"):
         read_fit(broken)
+
+
+def test_a_ride_through_a_knot_stays_on_its_branch() -> None:
+    """A road passing over itself (its branches cross in plan at right angles): a rider's
+    fix 2 m past the crossing, off by 2.5 m along the other branch, is nearer that branch in
+    plan. The ride's times keep it on the rider's own (within reach of the last fix)."""
+    from descent_env.rides.runs import plan_to_road
+    from descent_env.road.synthetic import arc, build_road, straight
+
+    road = build_road([straight(150.0), arc(1.5 * np.pi * 20.0, 20.0), straight(150.0)], name="knot",
+                      grade_profile=((0.0, 0.02),), width_left_m=2.0, width_right_m=2.0)  # fmt: skip
+    s_true = np.arange(0.0, road.length_m - 1.0, 8.0)  # about 8 m/s, a fix a second
+    i = int(np.argmin(np.abs(s_true - 266.2)))
+    s_true[i] = 266.2  # 2 m past the exit's crossing over the entry (s = 130 m)
+    xy = road.world(s_true, 0.0)[:, :2]
+    heading = road.interp(130.0, "heading_rad")
+    xy[i] += 2.5 * np.array([np.cos(heading), np.sin(heading)])  # the fix's error: along the entry
+    s_plain = plan_to_road(road, xy)[0]
+    assert abs(s_plain[i] - s_true[i]) > 100  # the nearest point in plan: the other branch
+    s, n, d = plan_to_road(road, xy, np.arange(len(s_true), dtype=float))
+    assert abs(s[i] - s_true[i]) < 3.0
+    np.testing.assert_allclose(np.delete(s, i), np.delete(s_true, i), atol=0.05)
+
+
+def test_the_sa_calobra_ride_has_no_jumps_between_branches() -> None:
+    """The bundled ride through Sa Calobra's knot: consecutive fixes advance along the road
+    by about their distance in plan (the nearest point alone put three of them 140 m away)."""
+    road = load_road("sa-calobra")
+    mapped = map_to_road(road, read_gpx(DATA_DIR / "sa_calobra_ride.gpx"))
+    on = np.isfinite(mapped.s_m)
+    ds = np.abs(np.diff(mapped.s_m[on]))
+    chord = np.linalg.norm(np.diff(mapped.xy_m[on], axis=0), axis=1)
+    assert (ds <= 3 * chord + 5).all(), np.flatnonzero(ds > 3 * chord + 5)

@@ -97,5 +97,3 @@ def test_env_rides_the_true_road_and_previews_the_survey() -> None:
         assert ra == rb  # the same road under the wheels
         np.testing.assert_array_equal(a[:8], b[:8])  # the rider's own state and envelope
     assert np.abs(a[8:] - b[8:]).max() > 0.01  # the look-ahead comes from the survey
-    with pytest.raises(ValueError, match="procedural"):
-        DescentEnv(procedural=True, survey_noise_m=1.0)

@@ -95,3 +95,15 @@ def test_bad_segments() -> None:
         straight(0.0)
     with pytest.raises(ValueError, match="radius_m"):
         arc(10.0, 0.0)
+
+
+@pytest.mark.parametrize(("radius", "left", "right", "folds"), [
+    (4.0, 3.5, 1.0, False),  # 1 − 3.5/4 = 0.125: the inner (left) edge short of the centre
+    (4.0, 3.9, 1.0, True),  # 0.025
+    (-4.0, 3.9, 1.0, False),  # turning right: the wide left side is the outer one
+    (-4.0, 1.0, 3.9, True),
+])  # fmt: skip
+def test_a_ribbon_folds_where_its_inner_edge_reaches_the_centre(radius, left, right, folds) -> None:
+    road = build_road([straight(20.0), arc(10.0, radius), straight(20.0)], name="bend",
+                      width_left_m=left, width_right_m=right)  # fmt: skip
+    assert road.folds is folds
