@@ -62,14 +62,14 @@ class EnvConfig:
     # named roads (bundled or files) in the pool beside the procedural ones, drawn by length
     road_pool: tuple[str, ...] = ()
     # noisy road data: the preview (and the OCP controllers' plans) come from a GPS survey of
-    # the road with this horizontal error (m, std; road_survey.surveyed_road), the ride from the road
+    # the road with this horizontal error (m, std; road.survey.surveyed_road), the ride from the road
     survey_noise_m: float = 0.0
     survey_seed: int = 0
     # on procedural roads: the share of the pool's roads seen through a survey (each its own)
     survey_share: float = 1.0
-    # a sixth preview channel: the centerline's quasi-steady speed limit (descent_env.qss)
+    # a sixth preview channel: the centerline's quasi-steady speed limit (descent_env.planning.qss)
     speed_preview: bool = False
-    # two more: the minimum-curvature line's offset and its quasi-steady speed (descent_env.line)
+    # two more: the minimum-curvature line's offset and its quasi-steady speed (descent_env.planning.line)
     line_preview: bool = False
     # > 0: residual RL over a planner. The action corrects the line controller's (heuristic.
     # LineController, planned on the map): applied = the line's + this × action, in the
@@ -141,6 +141,11 @@ class EnvConfig:
         num("survey_noise_m", 0.0, 50.0)
         num("survey_seed", 0, 2**63 - 1, integer=True)
         num("survey_share", 0.0, 1.0)
+        if self.survey_share != 1.0 and not (self.procedural and self.survey_noise_m > 0):
+            raise ValueError(
+                f"EnvConfig.survey_share: {self.survey_share} is the share of procedural roads seen "
+                "through a survey: it needs procedural=True and survey_noise_m > 0"
+            )
         num("residual_line_scale", 0.0, 10.0)
         num("residual_line_margin_mps2", 0.0, 10.0)
         num("heading_scale_rad", 0.0, math.pi, low_open=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import warnings
 
 import numpy as np
 
@@ -54,6 +55,10 @@ def pool_map(road: Road, k: int, cfg: EnvConfig) -> Road:
         survey = surveyed_road(road, cfg.survey_noise_m, seed=int(rng.integers(2**63)))
         if not survey.folds:
             return survey
+    warnings.warn(
+        f"{road.name}: {SURVEY_DRAWS} surveys with {cfg.survey_noise_m:g} m error all fold: "
+        "the road is its own map", stacklevel=2,
+    )  # fmt: skip
     return road
 
 

@@ -48,18 +48,21 @@ class DescentEnv(gym.Env):
     right; 7 progress s/L; then at each preview distance d (default 0, 10, ..., 150 m):
     Ω_z·20 m, pitch·5, bank·5, w_l/5 m, w_r/5 m; with ``speed_preview`` then, at each d,
     the fastest quasi-steady speed along the map's centerline / 20 m/s
-    (:func:`descent_env.qss.qss_profile`, the configured rider and ``gg_margin_mps2``:
+    (:func:`descent_env.planning.qss.qss_profile`, the configured rider and ``gg_margin_mps2``:
     where the envelope lets one ride the centerline, braking in time for what lies ahead;
     held at the finish); with ``line_preview`` then, at each d, the map's minimum-curvature
-    line (:func:`descent_env.line.min_curvature_line`, :data:`LINE_INSET_M` plus
+    line (:func:`descent_env.planning.line.min_curvature_line`, :data:`LINE_INSET_M` plus
     ``lateral_margin_m`` inside the edges) as a lateral position scaled like entry 0, and
     the quasi-steady speed along that line / 20 m/s. Clipped to ±10. Noisy road data: with
     ``survey_noise_m`` > 0 the preview is read from a GPS survey of the road
-    (:func:`descent_env.road_survey.surveyed_road`, seeded by ``survey_seed``;
-    ``env.map_road``) while the rider rides, and entries 0-7 describe, the true road; on
-    procedural roads, a ``survey_share`` of them (default all) each through its own survey
-    (drawn from ``survey_seed`` and the road's pool index or seed, the same on every visit);
-    ``preview_noise`` adds white noise on the scaled road preview instead.
+    (:func:`descent_env.road.survey.surveyed_road`, seeded by ``survey_seed``;
+    ``env.map_road``) while the rider rides, and entries 0-7 describe, the true road. With
+    ``procedural`` a ``survey_share`` of the roads (default all; a pool's named roads too)
+    is seen each through its own survey, drawn from ``survey_seed`` and the road's pool
+    index (the same survey on every visit) or a fresh road's seed; a survey that folds (a
+    bend tighter than the lane is wide, :attr:`Road.folds`) is drawn again, up to 10 times,
+    then the road is its own map (with a warning). ``survey_share`` is for procedural roads
+    only. ``preview_noise`` adds white noise on the scaled road preview instead.
 
     ## Rewards
     −Δt (s) per step, so an episode's return is minus its time. Ending early never pays:
@@ -137,8 +140,9 @@ class DescentEnv(gym.Env):
                 "DescentEnv: road_pool joins a procedural pool (procedural=True, procedural_pool=K)"
             )
         self._named_pool = [load_road(name) for name in cfg.road_pool]
+        # (a procedural road's map is drawn with it, at reset)
         self.map_road: Road = (
-            episodes.pool_map(self.road, 0, cfg)
+            self.road
             if cfg.procedural
             else surveyed_road(self.road, cfg.survey_noise_m, seed=cfg.survey_seed)
         )

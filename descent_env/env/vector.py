@@ -78,6 +78,8 @@ class DescentVectorEnv(gym.vector.VectorEnv):
             self.map_road = self.road
             if any(m is not r for m, r in zip(maps, roads, strict=True)):
                 self.map_road = concatenate(maps, f"the maps of {len(roads)} pooled roads")[0]
+                if self.map_road.n_points != self.road.n_points:  # the preview reads it on the road's grid
+                    raise RuntimeError("DescentVectorEnv: the pool's maps are not on its roads' grid")
             base = self.single.base_envelope
             self._extra = (  # each map's own channels and plan, on its road's stretch of the joined grid
                 _per_cell(self._joined(maps, lambda r: extra_channels(r, base, cfg)))

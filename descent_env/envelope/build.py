@@ -223,7 +223,8 @@ def build_table(
     processes: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Solve the shape for every μ of the grid (in ``processes`` worker processes,
-    default one per core); the arrays of an envelope file. The default grid of μ is
+    default one per core; in this process where Ray runs in it, whose threads a forked
+    worker can hang on); the arrays of an envelope file. The default grid of μ is
     :func:`mu_grid_for` the rider."""
     t0 = time.perf_counter()
     mu_grid = mu_grid_for(rider) if mu_grid is None else tuple(mu_grid)

@@ -79,19 +79,27 @@ def plan_to_road(
     ``t_s`` (increasing) the points are a ride's: each is projected within
     :data:`MAX_SPEED_MPS` × the time since the last point within ``max_offset_m`` of the
     road, plus ``max_offset_m``, of that point's s (else, when none of that stretch is
-    within ``max_offset_m``, onto the whole road)."""
+    within ``max_offset_m``, onto the whole road); on a closed road across its seam too."""
     vertices = np.column_stack([road.x_m, road.y_m])
     j, t, d = project_to_polyline(xy, vertices)
     s = road.s_m[j] + t * road.spacing_m
     if t_s is not None:
+        length = road.length_m
+        laps = (-length, 0.0, length) if road.closed else (0.0,)
         last = None  # the last point on the road
         for i in range(len(s)):
-            reach = MAX_SPEED_MPS * (t_s[i] - t_s[last]) + max_offset_m if last is not None else 0.0
-            if last is not None and abs(s[i] - s[last]) > reach:  # out of reach: the nearest within it
-                window = (np.array([s[last] - reach, s[last] + reach]) - road.s_m[0]) / road.spacing_m
-                jw, tw, dw = project_in_windows(xy[i], vertices, [int(window[0])], [int(np.ceil(window[1]))])
-                if dw[0] <= max_offset_m:
-                    s[i], d[i] = road.s_m[jw[0]] + tw[0] * road.spacing_m, dw[0]
+            if last is not None:
+                reach = MAX_SPEED_MPS * (t_s[i] - t_s[last]) + max_offset_m
+                gap = s[i] - s[last]
+                if road.closed:
+                    gap = (gap + length / 2) % length - length / 2
+                if abs(gap) > reach:  # out of reach: the nearest within it (a loop's, on either lap)
+                    best = min(
+                        _nearest_within(road, vertices, xy[i], s[last] + lap - reach, s[last] + lap + reach)
+                        for lap in laps
+                    )
+                    if best[0] <= max_offset_m:
+                        d[i], s[i] = best
             if d[i] <= max_offset_m:
                 last = i
     heading = road.interp(s, "heading_rad")
@@ -99,6 +107,16 @@ def plan_to_road(
         xy[:, 1] - np.interp(s, road.s_m, road.y_m)
     ) * np.cos(heading)
     return s, n, d
+
+
+def _nearest_within(road: Road, vertices: np.ndarray, point: np.ndarray, lo_m: float, hi_m: float):
+    """(plan distance, s) of the nearest point of the centerline between s = lo and hi
+    (inf where that stretch lies off the road's grid)."""
+    if hi_m < road.s_m[0] or lo_m > road.s_m[-1]:
+        return np.inf, np.nan
+    first, last = ((np.array([lo_m, hi_m]) - road.s_m[0]) / road.spacing_m).tolist()
+    j, t, d = project_in_windows(point, vertices, [int(first)], [int(np.ceil(last))])
+    return float(d[0]), float(road.s_m[j[0]] + t[0] * road.spacing_m)
 
 
 def find_runs(mapped: RideOnRoad, start_m: float, end_m: float, max_gap_s: float = 10.0) -> list[Run]:

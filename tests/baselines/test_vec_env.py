@@ -74,6 +74,7 @@ def test_pooled_procedural_riders_match_the_scalar_env_on_their_roads(survey) ->
     for i, env in enumerate(singles):
         o, _ = env.reset(seed=3 + i)
         assert core._end[i] - core._start[i] == pytest.approx(env.road.length_m, abs=1.0)
+        np.testing.assert_allclose(obs[i][:8], o[:8], atol=2e-3)  # the rider's own
         np.testing.assert_allclose(obs[i], o, atol=atol)
     # a constant correction to the line controller's action: its ride to the end, a finish or a crash
     a = np.tile(np.array([[0.1, 0.0]], dtype=np.float32), (2, 1))
@@ -92,5 +93,6 @@ def test_pooled_procedural_riders_match_the_scalar_env_on_their_roads(survey) ->
             assert reward[i] == pytest.approx(r, rel=1e-3, abs=0.5 if done[i] else 0.0) or early
             ended[i] = bool(done[i])
             if not done[i]:
+                np.testing.assert_allclose(obs[i][:8], o[:8], atol=2e-3)  # the rider's own
                 np.testing.assert_allclose(obs[i], o, atol=atol)
     assert all(ended)

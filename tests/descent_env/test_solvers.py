@@ -51,12 +51,38 @@ def test_sigint_during_a_solve_raises_keyboard_interrupt_and_restores_the_handle
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+class _Stop(Exception):
+    pass
+
+
+def test_sigterm_under_a_raising_handler_is_raised_after_the_solve():
+    """A caller's SIGTERM handler that raises (the CLI's raises SystemExit; here another
+    exception, as SystemExit raised inside this test's Python callback would end pytest):
+    CasADi swallowed that too."""
+
+    def terminate(signum, frame):
+        raise _Stop(signum)
+
+    before = signal.signal(signal.SIGTERM, terminate)
+    try:
+        solver, _keep = _slow_solver()
+        threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM)).start()
+        with pytest.raises(_Stop):
+            solve(solver, x0=-50.0)
+        assert signal.getsignal(signal.SIGTERM) is terminate  # the caller's, back
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
 def test_casadi_alone_swallows_the_interrupt():
     """Why :func:`solve` exists: the bare call returns a failed solve instead of raising."""
     solver, _keep = _slow_solver()
     timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
-    solver(x0=-50.0)
+    try:
+        solver(x0=-50.0)
+    except KeyboardInterrupt:  # a CasADi that raises it: this module would not be needed
+        pytest.fail("CasADi raised the interrupt itself")
     assert not solver.stats()["success"]
     assert solver.stats()["return_status"] == "NonIpopt_Exception_Thrown"
 

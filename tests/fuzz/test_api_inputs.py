@@ -54,6 +54,8 @@ ENV_CASES = [
     (dict(survey_share=float("nan")), "EnvConfig.survey_share: must be a finite number"),
     (dict(survey_share=1.5), "EnvConfig.survey_share: must lie in"),
     (dict(survey_share=-0.1), "EnvConfig.survey_share: must lie in"),
+    (dict(survey_share=0.5), "EnvConfig.survey_share: 0.5 is the share of procedural roads"),
+    (dict(procedural=True, survey_share=0.5), "it needs procedural=True and survey_noise_m > 0"),
     (dict(residual_line_scale=-1), "EnvConfig.residual_line_scale: must lie in"),
     (dict(residual_line_margin_mps2=float("nan")), "EnvConfig.residual_line_margin_mps2: must"),
     (dict(residual_line_margin_mps2=-0.1), "EnvConfig.residual_line_margin_mps2: must lie in"),

@@ -161,3 +161,20 @@ def test_the_sa_calobra_ride_has_no_jumps_between_branches() -> None:
     ds = np.abs(np.diff(mapped.s_m[on]))
     chord = np.linalg.norm(np.diff(mapped.xy_m[on], axis=0), axis=1)
     assert (ds <= 3 * chord + 5).all(), np.flatnonzero(ds > 3 * chord + 5)
+
+
+def test_a_ride_round_a_loop_crosses_its_seam() -> None:
+    """Two laps of a closed 50 m circle: at the seam s goes from L back to 0, which is one
+    step along the loop, not a jump (the fixes stay where they are)."""
+    from descent_env.rides.runs import plan_to_road
+    from descent_env.road.fit import fit_ribbon
+
+    angle = np.linspace(0.0, 2 * np.pi, 721)[:-1]
+    loop = fit_ribbon(np.column_stack([50 * np.cos(angle), 50 * np.sin(angle), np.zeros_like(angle)]),
+                      name="loop", source="test", closed=True)  # fmt: skip
+    s_true = np.arange(3.0, 2 * loop.length_m, 9.0)  # 9 m/s, a fix a second
+    xy = loop.world(s_true % loop.length_m, 0.0)[:, :2]
+    s, n, d = plan_to_road(loop, xy, np.arange(len(xy), dtype=float))
+    assert d.max() < 0.05
+    wrapped = (s - s_true + loop.length_m / 2) % loop.length_m - loop.length_m / 2
+    assert np.abs(wrapped).max() < 0.05
