@@ -44,7 +44,7 @@ def pool_map(road: Road, k: int, cfg: EnvConfig) -> Road:
     through: with ``survey_noise_m``, on a ``survey_share`` of the roads, its own GPS survey
     (:func:`surveyed_road`), both drawn from (``survey_seed``, k); else the road itself.
     A survey that folds (:attr:`Road.folds`: a fit's end curling at a bend of the finish
-    made a 3 m radius on a 3.2 m lane) is drawn again, up to :data:`SURVEY_DRAWS` times,
+    made a 2.2 m radius on a 3.2 m lane) is drawn again, up to :data:`SURVEY_DRAWS` times,
     then the road is seen through itself."""
     if not cfg.survey_noise_m:
         return road

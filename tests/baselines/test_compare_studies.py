@@ -18,6 +18,7 @@ from descent_env.controllers.heuristic import CenterlineController
 from descent_env.env import DescentEnv
 
 
+@pytest.mark.slow  # 54 s on 2 cores; the replay within 1 %: test_env's replay test; the rows: the tests below
 def test_compare_rows_against_the_optimum(tmp_path) -> None:
     result = compare("l218-like", ["heuristic", "ocp"], out=tmp_path)
     rows = {r["controller"]: r for r in result["rows"]}

@@ -83,7 +83,14 @@ def test_a_bad_sweep_file_is_refused_by_field_and_value(tmp_path, change, messag
 
 def test_the_leaderboard_sweep_trains_on_train_and_scores_every_test_task() -> None:
     sweep = load_sweep(Path(__file__).resolve().parents[2] / "sweeps" / "descent-v1.toml")
-    assert {r.name for r in sweep.rows} == {"ppo", "residual-ppo", "residual-ppo-m05", "residual-ppo-m05-surveys", "sac", "td3"}
+    assert {r.name for r in sweep.rows} == {
+        "ppo",
+        "residual-ppo",
+        "residual-ppo-m05",
+        "residual-ppo-m05-surveys",
+        "sac",
+        "td3",
+    }
     assert len(sweep.seeds) >= 5
     assert sweep.tasks == tuple(t.name for t in tasks("descent-v1", "test"))
     assert {r.road for r in sweep.rows} <= {t.road for t in tasks("descent-v1", "train")}

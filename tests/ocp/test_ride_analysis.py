@@ -82,6 +82,7 @@ def test_corner_segments_cover_the_course() -> None:
     assert all(a[2] == b[1] for a, b in zip(segs, segs[1:], strict=False))
 
 
+@pytest.mark.slow  # 70-100 s on 2 cores: 22 OCP solves; a rider on the optimum (below) covers the chain
 def test_redebus_runs_analysed(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
     """The 11 runs: each optimum below the run; free ≤ own line; the split adds up, in
     total and over the segments; the files are written."""
