@@ -213,7 +213,7 @@ def _ray_is_running() -> bool:
     """Whether this process is a Ray driver or worker (its gRPC threads make fork unsafe:
     a forked pool child waited for ever on a futex after a local Ray ran in-process)."""
     ray = sys.modules.get("ray")
-    return ray is not None and bool(getattr(ray, "is_initialized", lambda: False)())
+    return ray is not None and bool(ray.is_initialized())
 
 
 def build_table(

@@ -22,7 +22,7 @@ import numpy as np
 
 from descent_env.envelope.query import Envelope
 from descent_env.physics import dynamics as dyn
-from descent_env.road.ribbon import Road
+from descent_env.road.ribbon import MIN_FRAME_STRETCH, Road
 
 
 @dataclass(frozen=True)
@@ -47,8 +47,9 @@ def line_geometry(road: Road, s: np.ndarray, n: np.ndarray) -> dict[str, np.ndar
     """χ, the path's lateral curvature κ (a_y = v² κ), ds_path/ds, a_z/v² and gravity in D
     on the line n(s), from the state equations (:mod:`descent_env.physics.dynamics`)."""
     pitch, bank, ox, oy, oz, dox, doz = dyn.road_point(road, s)
-    if (1 - n * oz <= 0.05).any():
-        i = int(np.argmax(1 - n * oz <= 0.05))
+    folded = 1 - n * oz <= MIN_FRAME_STRETCH
+    if folded.any():
+        i = int(np.argmax(folded))
         raise ValueError(f"line: n = {n[i]:.2f} m at s = {s[i]:.1f} m lies beyond the centre of curvature")
     rho, ce, se = dyn.contact_sc(n, ox, oz)
     chi = np.arctan(np.gradient(n, s) / rho)  # dn/ds = ρ tan χ

@@ -21,6 +21,9 @@ from descent_env.road.cache import derived
 # velodromes up to about 45°; beyond these a fit is wrong (a bad elevation, a glitch)
 MAX_PITCH_RAD = float(np.arctan(1.0))  # a grade of 100 %
 MAX_BANK_RAD = float(np.radians(55.0))
+#: Least 1 − n Ω_z a path may keep (n: its offset, toward the centre of curvature): nearer,
+#: the (s, n) frame folds (Road.folds for the edges, planning.qss.line_geometry for a line)
+MIN_FRAME_STRETCH = 0.05
 _ARRAY_FIELDS = (
     "s_m",
     "x_m",
@@ -217,11 +220,11 @@ class Road:
 
     @property
     def folds(self) -> bool:
-        """Whether an edge comes near the centre of curvature somewhere (1 − w Ω_z ≤ 0.05 on
-        the inner side, the bound of :func:`descent_env.planning.qss.line_geometry`): a bend
-        tighter than the road is wide, where the ribbon's (s, n) frame folds."""
+        """Whether an edge comes near the centre of curvature somewhere (1 − w Ω_z ≤
+        :data:`MIN_FRAME_STRETCH` on the inner side): a bend tighter than the road is wide,
+        where the ribbon's (s, n) frame folds."""
         inner = np.where(self.omega_z > 0, self.width_left_m, self.width_right_m)
-        return bool((1 - inner * np.abs(self.omega_z) <= 0.05).any())
+        return bool((1 - inner * np.abs(self.omega_z) <= MIN_FRAME_STRETCH).any())
 
     # ------------------------------------------------------------------ queries
     def interp(self, s: np.ndarray | float, name: str) -> np.ndarray:
