@@ -1,11 +1,11 @@
 """Recorded rides on a road: map GPS fixes to (s, n), find the downhill runs, time them.
 
-Each fix (in time order) is projected in plan onto the road's centerline, near where the
-last fix on the road was (within what a rider rides in the time between them): where the
-road passes over itself or doubles back in a hairpin, the other branch may be nearer in
-plan. Fixes farther than ``max_offset_m`` from the road are off it and ignored. A run is a pass from the gate
-at ``start_m`` to the gate at ``end_m`` with s growing (the road runs downhill), on
-on-road fixes (off-road ones skipped) without a gap longer than ``max_gap_s``; it is timed by the
+The fixes (in time order) are matched to the road's centerline in plan as a hidden Markov
+chain (:func:`plan_to_road`): where the road passes over itself or doubles back in a
+hairpin, the other branch may be nearer in plan than the rider's own. Fixes farther than
+``max_offset_m`` from the road are off it and ignored. A run is a pass from the gate at
+``start_m`` to the gate at ``end_m`` with s growing (the road runs downhill), on on-road
+fixes (off-road ones skipped) without a gap longer than ``max_gap_s``; it is timed by the
 gate crossings, interpolated linearly in time between the two fixes on either side.
 """
 
@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from descent_env.errors import RoadDataError
 from descent_env.road.geometry import project_in_windows, project_to_polyline
@@ -69,39 +70,35 @@ def map_to_road(road: Road, ride: Track, max_offset_m: float = 15.0) -> RideOnRo
 
 #: Faster than any rider rides a descent: how far along the road a fix may be from the last
 MAX_SPEED_MPS = 40.0
+#: The matching's GPS error (m, std of a fix's distance from the centerline) and the scale
+#: (m) of how far a step's distance along the road may differ from its distance in plan
+#: (Newson & Krumm 2009, "Hidden Markov map matching through noise and sparseness", eqs. 1-2)
+FIX_SIGMA_M = 5.0
+ROUTE_BETA_M = 5.0
 
 
 def plan_to_road(
     road: Road, xy: np.ndarray, t_s: np.ndarray | None = None, max_offset_m: float = 15.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(s, n, plan distance) of plan points (k, 2) in the road's frame: the nearest point
-    of the centerline in plan, and the signed offset from it (left positive). With times
-    ``t_s`` (increasing) the points are a ride's: each is projected within
-    :data:`MAX_SPEED_MPS` × the time since the last point within ``max_offset_m`` of the
-    road, plus ``max_offset_m``, of that point's s (else, when none of that stretch is
-    within ``max_offset_m``, onto the whole road); on a closed road across its seam too."""
+    of the centerline in plan, and the signed offset from it (left positive).
+
+    With times ``t_s`` (increasing) the points are a ride's, matched to the road as a
+    hidden Markov chain (Newson & Krumm 2009): each point's candidates are the local nearest
+    points of the centerline within ``max_offset_m`` (one per branch: both legs of a hairpin,
+    both roads at a crossing), weighted by their distance (Gaussian, :data:`FIX_SIGMA_M`);
+    a step between candidates of consecutive on-road points by how far its distance along
+    the road differs from the points' distance in plan (Laplace, :data:`ROUTE_BETA_M`), and
+    ruled out beyond :data:`MAX_SPEED_MPS` × the time between them + ``max_offset_m`` (on a
+    closed road across its seam too). The most likely sequence (Viterbi) is the ride's;
+    where no candidate is within reach of the last on-road point the chain starts again.
+    Points with no candidate are off the road: their nearest point in plan is returned."""
     vertices = np.column_stack([road.x_m, road.y_m])
     j, t, d = project_to_polyline(xy, vertices)
     s = road.s_m[j] + t * road.spacing_m
     if t_s is not None:
-        length = road.length_m
-        laps = (-length, 0.0, length) if road.closed else (0.0,)
-        last = None  # the last point on the road
-        for i in range(len(s)):
-            if last is not None:
-                reach = MAX_SPEED_MPS * (t_s[i] - t_s[last]) + max_offset_m
-                gap = s[i] - s[last]
-                if road.closed:
-                    gap = (gap + length / 2) % length - length / 2
-                if abs(gap) > reach:  # out of reach: the nearest within it (a loop's, on either lap)
-                    best = min(
-                        _nearest_within(road, vertices, xy[i], s[last] + lap - reach, s[last] + lap + reach)
-                        for lap in laps
-                    )
-                    if best[0] <= max_offset_m:
-                        d[i], s[i] = best
-            if d[i] <= max_offset_m:
-                last = i
+        for i, (s_i, d_i) in _matched(road, vertices, xy, np.asarray(t_s, dtype=float), max_offset_m).items():
+            s[i], d[i] = s_i, d_i
     heading = road.interp(s, "heading_rad")
     n = (xy[:, 0] - np.interp(s, road.s_m, road.x_m)) * -np.sin(heading) + (
         xy[:, 1] - np.interp(s, road.s_m, road.y_m)
@@ -109,14 +106,75 @@ def plan_to_road(
     return s, n, d
 
 
-def _nearest_within(road: Road, vertices: np.ndarray, point: np.ndarray, lo_m: float, hi_m: float):
-    """(plan distance, s) of the nearest point of the centerline between s = lo and hi
-    (inf where that stretch lies off the road's grid)."""
-    if hi_m < road.s_m[0] or lo_m > road.s_m[-1]:
-        return np.inf, np.nan
-    first, last = ((np.array([lo_m, hi_m]) - road.s_m[0]) / road.spacing_m).tolist()
-    j, t, d = project_in_windows(point, vertices, [int(first)], [int(np.ceil(last))])
-    return float(d[0]), float(road.s_m[j[0]] + t[0] * road.spacing_m)
+def _candidates(road: Road, vertices: np.ndarray, xy: np.ndarray, max_offset_m: float):
+    """Per point, (s, plan distance) arrays of its candidates: the local minima along the
+    road of the distance to the vertices within ``max_offset_m`` (+ a cell), each refined
+    onto the segments on either side, kept within ``max_offset_m``."""
+    near = cKDTree(vertices).query_ball_point(xy, max_offset_m + road.spacing_m)
+    rows, first = [], []
+    for i, idx in enumerate(near):
+        idx = np.sort(np.asarray(idx, dtype=int))
+        if idx.size == 0:
+            continue
+        dist = np.linalg.norm(vertices[idx] - xy[i], axis=1)
+        # a neighbour along the road outside the ball, or another branch's, is no lower
+        lower_prev = np.r_[False, (np.diff(idx) == 1) & (dist[:-1] < dist[1:])]
+        lower_next = np.r_[(np.diff(idx) == 1) & (dist[1:] <= dist[:-1]), False]
+        minima = idx[~lower_prev & ~lower_next]
+        rows += [i] * minima.size
+        first += (minima - 1).tolist()
+    rows, first = np.array(rows, dtype=int), np.array(first, dtype=int)
+    out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    if rows.size:
+        j, t, d = project_in_windows(xy[rows], vertices, first, first + 1)
+        s = road.s_m[j] + t * road.spacing_m
+        keep = d <= max_offset_m
+        for i in np.unique(rows[keep]):
+            sel = keep & (rows == i)
+            out[int(i)] = (s[sel], d[sel])
+    return out
+
+
+def _matched(road: Road, vertices: np.ndarray, xy: np.ndarray, t_s: np.ndarray, max_offset_m: float):
+    """{point: (s, plan distance)} of the on-road points, the Viterbi path of
+    :func:`plan_to_road`'s chain."""
+    cands = _candidates(road, vertices, xy, max_offset_m)
+    length = road.length_m
+    matched: dict[int, tuple[float, float]] = {}
+    chain: list[tuple[int, np.ndarray]] = []  # (point, back pointers) of the current chain
+    cost = prev = None
+
+    def close() -> None:  # back-track the chain from its cheapest end
+        k = int(np.argmin(cost))
+        for i, back in reversed(chain):
+            s_i, d_i = cands[i]
+            matched[i] = (float(s_i[k]), float(d_i[k]))
+            k = int(back[k])
+
+    for i in sorted(cands):
+        s_i, d_i = cands[i]
+        emission = 0.5 * (d_i / FIX_SIGMA_M) ** 2
+        if prev is not None:
+            gap = s_i[:, None] - cands[prev][0][None, :]  # (here, before)
+            if road.closed:
+                gap = (gap + length / 2) % length - length / 2
+            step = np.abs(gap)
+            plan = float(np.linalg.norm(xy[i] - xy[prev]))
+            route = np.abs(step - plan) / ROUTE_BETA_M
+            route[step > MAX_SPEED_MPS * (t_s[i] - t_s[prev]) + max_offset_m] = np.inf
+            total = cost[None, :] + route
+            back = np.argmin(total, axis=1)
+            best = total[np.arange(len(s_i)), back]
+            if np.isfinite(best).any():
+                cost = best + emission
+                chain.append((i, back))
+                prev = i
+                continue
+            close()  # out of reach of every candidate: a new chain
+        chain, cost, prev = [(i, np.zeros(len(s_i), dtype=int))], emission, i
+    if chain:
+        close()
+    return matched
 
 
 def find_runs(mapped: RideOnRoad, start_m: float, end_m: float, max_gap_s: float = 10.0) -> list[Run]:

@@ -63,3 +63,22 @@ def test_full_power_holds_the_analytic_terminal_speed(envelopes) -> None:
     np.testing.assert_allclose(q.v_mps[:-20], v_star, rtol=1e-6)  # (free at the end: not braking)
     q = qss_profile(road, envelopes["optimal"].with_rider(rider), v0_mps=v_star - 4.0, v_max_mps=60.0)
     assert v_star - 4.0 < q.v_mps[200] < v_star and np.all(np.diff(q.v_mps) > 0)
+
+
+def test_a_line_beyond_the_centre_of_curvature_is_refused() -> None:
+    """An arc of radius 5 m turning left: a line 4.9 m to its left lies within 0.1 m of the
+    centre (1 − n Ω_z = 0.02, the (s, n) frame folding there) and is refused by name; 4.5 m
+    (1 − n Ω_z = 0.1) is a line: its path 10 % of the centerline's length, its curvature
+    1 / (5 − 4.5) m."""
+    from descent_env.planning.qss import line_geometry
+
+    road = build_road([straight(20.0), arc(30.0, 5.0), straight(20.0)], name="bend",
+                      grade_profile=((0.0, 0.0),), width_left_m=6.0, width_right_m=6.0)  # fmt: skip
+    s = road.s_m
+    inside = (s > 25.0) & (s < 45.0)
+    with pytest.raises(ValueError, match="beyond the centre of curvature"):
+        line_geometry(road, s, np.where(inside, 4.9, 0.0))
+    geom = line_geometry(road, s, np.where(inside, 4.5, 0.0))
+    mid = np.flatnonzero((s > 30.0) & (s < 40.0))
+    np.testing.assert_allclose(geom["path_per_s"][mid], 0.1, rtol=1e-3)
+    np.testing.assert_allclose(geom["kappa"][mid], 2.0, rtol=1e-3)

@@ -152,6 +152,27 @@ def test_a_ride_through_a_knot_stays_on_its_branch() -> None:
     np.testing.assert_allclose(np.delete(s, i), np.delete(s_true, i), atol=0.05)
 
 
+def test_a_fix_nearer_the_other_leg_of_a_hairpin_stays_on_its_own() -> None:
+    """A 180° hairpin of 6 m radius (its legs 12 m apart): a fix 5 m before the bend, off
+    by 7 m towards the exit leg, is nearer that leg (5 m) in plan, and the exit leg is within
+    a second's reach (39 m along the road). Matched as a chain, the step there and back costs
+    more than the fix's 2 m: it stays on the entry leg."""
+    from descent_env.rides.runs import plan_to_road
+    from descent_env.road.synthetic import arc, build_road, straight
+
+    road = build_road([straight(100.0), arc(np.pi * 6.0, 6.0), straight(100.0)], name="hairpin",
+                      grade_profile=((0.0, 0.02),), width_left_m=2.0, width_right_m=2.0)  # fmt: skip
+    s_true = np.arange(5.0, road.length_m - 1.0, 10.0)  # 10 m/s, a fix a second
+    i = int(np.argmin(np.abs(s_true - 95.0)))
+    xy = road.world(s_true, 0.0)[:, :2]
+    xy[i] = road.world(np.array([s_true[i]]), 7.0)[0, :2]  # 7 m to the left: towards the exit leg
+    s_plain = plan_to_road(road, xy)[0]
+    assert abs(s_plain[i] - s_true[i]) > 20  # the nearest point in plan: the exit leg
+    s, n, d = plan_to_road(road, xy, np.arange(len(s_true), dtype=float))
+    assert abs(s[i] - s_true[i]) < 0.5 and abs(n[i] - 7.0) < 0.5
+    np.testing.assert_allclose(np.delete(s, i), np.delete(s_true, i), atol=0.05)
+
+
 def test_the_sa_calobra_ride_has_no_jumps_between_branches() -> None:
     """The bundled ride through Sa Calobra's knot: consecutive fixes advance along the road
     by about their distance in plan (the nearest point alone put three of them 140 m away)."""
