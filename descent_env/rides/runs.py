@@ -89,9 +89,10 @@ def plan_to_road(
     both roads at a crossing), weighted by their distance (Gaussian, :data:`FIX_SIGMA_M`);
     a step between candidates of consecutive on-road points by how far its distance along
     the road differs from the points' distance in plan (Laplace, :data:`ROUTE_BETA_M`), and
-    ruled out beyond :data:`MAX_SPEED_MPS` × the time between them + ``max_offset_m`` (on a
-    closed road across its seam too). The most likely sequence (Viterbi) is the ride's;
-    where no candidate is within reach of the last on-road point the chain starts again.
+    ruled out beyond :data:`MAX_SPEED_MPS` × the time between them (at least the record's
+    smallest time step: two fixes on one whole-second stamp) + ``max_offset_m`` (on a closed
+    road across its seam too). The most likely sequence (Viterbi) is the ride's; where no
+    path so far reaches a point's candidates the chain starts again.
     Points with no candidate are off the road: their nearest point in plan is returned."""
     vertices = np.column_stack([road.x_m, road.y_m])
     j, t, d = project_to_polyline(xy, vertices)
@@ -108,25 +109,35 @@ def plan_to_road(
 
 def _candidates(road: Road, vertices: np.ndarray, xy: np.ndarray, max_offset_m: float):
     """Per point, (s, plan distance) arrays of its candidates: the local minima along the
-    road of the distance to the vertices within ``max_offset_m`` (+ a cell), each refined
-    onto the segments on either side, kept within ``max_offset_m``."""
-    near = cKDTree(vertices).query_ball_point(xy, max_offset_m + road.spacing_m)
-    rows, first = [], []
-    for i, idx in enumerate(near):
-        idx = np.sort(np.asarray(idx, dtype=int))
-        if idx.size == 0:
-            continue
-        dist = np.linalg.norm(vertices[idx] - xy[i], axis=1)
-        # a neighbour along the road outside the ball, or another branch's, is no lower
-        lower_prev = np.r_[False, (np.diff(idx) == 1) & (dist[:-1] < dist[1:])]
-        lower_next = np.r_[(np.diff(idx) == 1) & (dist[1:] <= dist[:-1]), False]
-        minima = idx[~lower_prev & ~lower_next]
-        rows += [i] * minima.size
-        first += (minima - 1).tolist()
-    rows, first = np.array(rows, dtype=int), np.array(first, dtype=int)
+    road (across a closed road's seam) of the distance to the vertices within
+    ``max_offset_m`` (+ a cell), each refined onto the segments on either side, kept within
+    ``max_offset_m``."""
+    m = len(vertices) - 1 if road.closed else len(vertices)  # a closed road's last vertex is its first
+    near = cKDTree(vertices[:m]).query_ball_point(xy, max_offset_m + road.spacing_m)
+    rows = np.repeat(np.arange(len(xy)), [len(v) for v in near])
+    cols = np.concatenate([np.asarray(v, dtype=int) for v in near] + [np.zeros(0, dtype=int)])
+    key = rows * m + cols
+    order = np.argsort(key)
+    key, rows, cols = key[order], rows[order], cols[order]
+    dist = np.linalg.norm(vertices[cols] - xy[rows], axis=1)
+
+    def at(k: np.ndarray) -> np.ndarray:  # the point's distance to vertex k: inf outside the ball
+        valid = np.ones(k.shape, dtype=bool) if road.closed else (k >= 0) & (k < m)
+        k = k % m
+        pos = np.minimum(np.searchsorted(key, rows * m + k), len(key) - 1)
+        return np.where(valid & (key[pos] == rows * m + k), dist[pos], np.inf)
+
+    if key.size:  # a plateau's last vertex is its minimum
+        minimum = (at(cols - 1) >= dist) & (at(cols + 1) > dist)
+        rows, cols = rows[minimum], cols[minimum]
+    before = (cols - 1) % m if road.closed else np.maximum(cols - 1, 0)
+    after = np.minimum(cols, len(vertices) - 2)
+    found = [project_in_windows(xy[rows], vertices, seg, seg) for seg in (before, after)] if rows.size else []
     out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    if rows.size:
-        j, t, d = project_in_windows(xy[rows], vertices, first, first + 1)
+    if found:
+        (j0, t0, d0), (j1, t1, d1) = found
+        nearer = d1 < d0
+        j, t, d = np.where(nearer, j1, j0), np.where(nearer, t1, t0), np.where(nearer, d1, d0)
         s = road.s_m[j] + t * road.spacing_m
         keep = d <= max_offset_m
         for i in np.unique(rows[keep]):
@@ -140,6 +151,9 @@ def _matched(road: Road, vertices: np.ndarray, xy: np.ndarray, t_s: np.ndarray, 
     :func:`plan_to_road`'s chain."""
     cands = _candidates(road, vertices, xy, max_offset_m)
     length = road.length_m
+    steps = np.diff(t_s)
+    # fixes stamped in whole seconds come two to a stamp at 2 Hz: 0 s between them is up to one stamp
+    resolution = float(steps[steps > 0].min()) if (steps > 0).any() else 1.0
     matched: dict[int, tuple[float, float]] = {}
     chain: list[tuple[int, np.ndarray]] = []  # (point, back pointers) of the current chain
     cost = prev = None
@@ -161,7 +175,7 @@ def _matched(road: Road, vertices: np.ndarray, xy: np.ndarray, t_s: np.ndarray, 
             step = np.abs(gap)
             plan = float(np.linalg.norm(xy[i] - xy[prev]))
             route = np.abs(step - plan) / ROUTE_BETA_M
-            route[step > MAX_SPEED_MPS * (t_s[i] - t_s[prev]) + max_offset_m] = np.inf
+            route[step > MAX_SPEED_MPS * max(t_s[i] - t_s[prev], resolution) + max_offset_m] = np.inf
             total = cost[None, :] + route
             back = np.argmin(total, axis=1)
             best = total[np.arange(len(s_i)), back]
@@ -170,7 +184,7 @@ def _matched(road: Road, vertices: np.ndarray, xy: np.ndarray, t_s: np.ndarray, 
                 chain.append((i, back))
                 prev = i
                 continue
-            close()  # out of reach of every candidate: a new chain
+            close()  # out of reach of every path so far: a new chain
         chain, cost, prev = [(i, np.zeros(len(s_i), dtype=int))], emission, i
     if chain:
         close()

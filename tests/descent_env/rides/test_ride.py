@@ -171,6 +171,14 @@ def test_a_fix_nearer_the_other_leg_of_a_hairpin_stays_on_its_own() -> None:
     s, n, d = plan_to_road(road, xy, np.arange(len(s_true), dtype=float))
     assert abs(s[i] - s_true[i]) < 0.5 and abs(n[i] - 7.0) < 0.5
     np.testing.assert_allclose(np.delete(s, i), np.delete(s_true, i), atol=0.05)
+    # the next fix on the same whole-second stamp, 16 m on: 0 s between them is up to a second
+    t = np.arange(len(s_true), dtype=float)
+    t[i + 1 :] -= 1.0
+    s_true[i + 1] += 6.0
+    xy[i + 1] = road.world(s_true[i + 1 : i + 2], 0.0)[0, :2]
+    s = plan_to_road(road, xy, t)[0]
+    np.testing.assert_allclose(np.delete(s, i), np.delete(s_true, i), atol=0.05)
+    assert abs(s[i] - s_true[i]) < 0.5
 
 
 def test_the_sa_calobra_ride_has_no_jumps_between_branches() -> None:
@@ -199,3 +207,12 @@ def test_a_ride_round_a_loop_crosses_its_seam() -> None:
     assert d.max() < 0.05
     wrapped = (s - s_true + loop.length_m / 2) % loop.length_m - loop.length_m / 2
     assert np.abs(wrapped).max() < 0.05
+    # fixes with 4 m of noise: one branch within reach, so each fix's nearest point (the
+    # seam's vertex, the loop's last and first, is no candidate of its own)
+    rng = np.random.default_rng(3)
+    s_true = np.arange(0.0, 50 * loop.length_m, 9.0)
+    xy = loop.world(s_true % loop.length_m, 0.0)[:, :2] + rng.normal(0.0, 4.0, (len(s_true), 2))
+    s, n, d = plan_to_road(loop, xy, np.arange(len(xy), dtype=float))
+    s_plain, n_plain, d_plain = plan_to_road(loop, xy)
+    np.testing.assert_allclose(d, d_plain, atol=1e-9)
+    np.testing.assert_allclose(n, n_plain, atol=1e-6)
