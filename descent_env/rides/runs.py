@@ -216,10 +216,22 @@ def find_runs(mapped: RideOnRoad, start_m: float, end_m: float, max_gap_s: float
 
 
 def gate_speed(mapped: RideOnRoad, run: Run, gate_m: float) -> float:
-    """The rider's speed through a gate: Δs/Δt over the on-road fixes on either side."""
+    """The rider's speed through a gate: the least-squares slope of s over t of the ride's
+    on-road fixes within one time step (the run's smallest, > 0) of the run's first fix at
+    or past it. At 1 Hz that is Δs/Δt over the fixes on either side; a file that stamps two fixes
+    with one whole second (Redebus) gives its fixes over three stamps, where the fixes on
+    either side of the gate may share one stamp or span 1.5 intervals in "one second"."""
     idx = np.arange(run.first, run.last + 1)
     idx = idx[np.isfinite(mapped.s_m[idx])]
     s, t = mapped.s_m[idx], mapped.t_s[idx]
-    k = int(np.argmax(s >= gate_m))
-    a, b = max(k - 1, 0), min(k + 1, len(s) - 1)
-    return float((s[b] - s[a]) / (t[b] - t[a]))
+    if not s[0] < gate_m <= s[-1]:
+        raise ValueError(
+            f"gate_speed: the run from s = {s[0]:.1f} to {s[-1]:.1f} m does not pass gate_m = {gate_m}"
+        )
+    steps = np.diff(t)
+    if not (steps > 0).any():
+        raise ValueError(f"gate_speed: the fixes of the run through gate_m = {gate_m} share one time stamp")
+    t_gate = t[int(np.argmax(s >= gate_m))]
+    on = np.isfinite(mapped.s_m)
+    near = on & (np.abs(mapped.t_s - t_gate) <= steps[steps > 0].min() * (1 + 1e-9))
+    return float(np.polyfit(mapped.t_s[near], mapped.s_m[near], 1)[0])

@@ -47,6 +47,28 @@ def test_synthetic_ride_is_timed_back_within_the_sampling_error() -> None:
         assert run.time_s == pytest.approx(200.0 / 11.0, abs=0.35)  # 2 m noise at 11 m/s
 
 
+@pytest.mark.parametrize("stamp", ["exact", "whole seconds"])
+def test_gate_speeds_of_a_steady_ride_are_its_speed(stamp: str) -> None:
+    """Down redebus at a steady 11 m/s, a fix every 0.5 s, stamped exactly or (as the
+    bundled Redebus file) with the whole second: both gates give 11 m/s (the ride going on
+    a second past each, as the estimate reads the fixes a stamp either side). Whole-second stamps
+    put two fixes on one stamp (Δs/Δt over the fixes either side was inf at the finish of 4
+    of the file's 11 runs) or 1.5 intervals in one second (+50 %)."""
+    from descent_env.rides.runs import gate_speed
+
+    road = load_road("redebus")
+    s = np.arange(0.0, road.length_m, 5.5)
+    t = 0.5 * np.arange(len(s))
+    lat, lon = local_to_latlon(*road.world(s)[:, :2].T, *road.origin_deg)
+    stamps = t if stamp == "exact" else np.floor(t)
+    mapped = map_to_road(road, Track("steady", lat, lon, np.zeros_like(lat), stamps, road.origin_deg))
+    (run,) = find_runs(mapped, 10.0, 200.0)
+    for gate in (10.0, 200.0):
+        assert gate_speed(mapped, run, gate) == pytest.approx(11.0, rel=1e-6)
+    with pytest.raises(ValueError, match="does not pass gate_m"):
+        gate_speed(mapped, run, 215.0)
+
+
 def test_bad_rides() -> None:
     road = load_road("redebus")
     ride = read_gpx(DATA_DIR / "redebus_repeated_runs.gpx")
