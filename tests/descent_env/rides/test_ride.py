@@ -178,7 +178,8 @@ def test_a_fix_nearer_the_other_leg_of_a_hairpin_stays_on_its_own() -> None:
     """A 180° hairpin of 6 m radius (its legs 12 m apart): a fix 5 m before the bend, off
     by 7 m towards the exit leg, is nearer that leg (5 m) in plan, and the exit leg is within
     a second's reach (39 m along the road). Matched as a chain, the step there and back costs
-    more than the fix's 2 m: it stays on the entry leg."""
+    more than the fix's 2 m: it stays on the entry leg; also when the next fix shares its
+    whole-second stamp (0 s apart, 16 m on)."""
     from descent_env.rides.runs import plan_to_road
     from descent_env.road.synthetic import arc, build_road, straight
 
