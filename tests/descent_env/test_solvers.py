@@ -15,7 +15,10 @@ from descent_env.solvers import solve
 
 
 class _Slow(ca.Callback):
-    """f(x) = (x - 3)², each evaluation taking 20 ms: IPOPT runs for seconds."""
+    """f(x) = exp(−x), each evaluation taking 20 ms: with no minimiser and no acceptable
+    level, IPOPT steps on until its 10 s wall limit (300 iterations took 44 s), so the
+    interrupt at 0.5 s always comes during the solve ((x − 3)² converged in 0.9 s, and a
+    fast machine could finish before the timer)."""
 
     def __init__(self) -> None:
         ca.Callback.__init__(self)
@@ -29,14 +32,15 @@ class _Slow(ca.Callback):
 
     def eval(self, arg):
         time.sleep(0.02)
-        return [(arg[0] - 3) ** 2]
+        return [ca.exp(-arg[0])]
 
 
 def _slow_solver():
     x = ca.MX.sym("x")
     slow = _Slow()
-    opts = {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-300,
-            "max_iter": 10_000, "hessian_approximation": "limited-memory"}}  # fmt: skip
+    opts = {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-300, "acceptable_iter": 0,
+            "max_iter": 10_000, "max_wall_time": 10.0,
+            "hessian_approximation": "limited-memory"}}  # fmt: skip
     return ca.nlpsol("slow", "ipopt", {"x": x, "f": slow(x)}, opts), slow
 
 
@@ -46,7 +50,7 @@ def test_sigint_during_a_solve_raises_keyboard_interrupt_and_restores_the_handle
     timer.start()
     t0 = time.perf_counter()
     with pytest.raises(KeyboardInterrupt):
-        solve(solver, x0=-50.0)
+        solve(solver, x0=0.0)
     assert time.perf_counter() - t0 < 5.0  # stopped, not solved to max_iter
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
@@ -68,7 +72,7 @@ def test_sigterm_under_a_raising_handler_is_raised_after_the_solve():
         solver, _keep = _slow_solver()
         threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM)).start()
         with pytest.raises(_Stop):
-            solve(solver, x0=-50.0)
+            solve(solver, x0=0.0)
         assert signal.getsignal(signal.SIGTERM) is terminate  # the caller's, back
     finally:
         signal.signal(signal.SIGTERM, before)
@@ -80,7 +84,7 @@ def test_casadi_alone_swallows_the_interrupt():
     timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
     try:
-        solver(x0=-50.0)
+        solver(x0=0.0)
     except KeyboardInterrupt:  # a CasADi that raises it: this module would not be needed
         pytest.fail("CasADi raised the interrupt itself")
     assert not solver.stats()["success"]
