@@ -44,7 +44,17 @@ def _slow_solver():
     return ca.nlpsol("slow", "ipopt", {"x": x, "f": slow(x)}, opts), slow
 
 
-def test_sigint_during_a_solve_raises_keyboard_interrupt_and_restores_the_handler():
+@pytest.fixture
+def python_sigint():
+    """Python's own SIGINT handler for the test: a process started in the background of a
+    non-interactive shell inherits SIGINT ignored (POSIX), and Python then installs none
+    (the interrupt never reaches the solve: this module's tests failed so, run that way)."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
+def test_sigint_during_a_solve_raises_keyboard_interrupt_and_restores_the_handler(python_sigint):
     solver, _keep = _slow_solver()
     timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
@@ -78,7 +88,7 @@ def test_sigterm_under_a_raising_handler_is_raised_after_the_solve():
         signal.signal(signal.SIGTERM, before)
 
 
-def test_casadi_alone_swallows_the_interrupt():
+def test_casadi_alone_swallows_the_interrupt(python_sigint):
     """Why :func:`solve` exists: the bare call returns a failed solve instead of raising."""
     solver, _keep = _slow_solver()
     timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
