@@ -118,7 +118,9 @@ def _candidates(road: Road, vertices: np.ndarray, xy: np.ndarray, max_offset_m: 
     cols = np.concatenate([np.asarray(v, dtype=int) for v in near] + [np.zeros(0, dtype=int)])
     key = rows * m + cols
     order = np.argsort(key)
-    key, rows, cols = key[order], rows[order], cols[order]
+    key, rows, cols = key[order], rows[order], cols[order]  # sorted by point, then vertex
+    if not key.size:
+        return {}
     dist = np.linalg.norm(vertices[cols] - xy[rows], axis=1)
 
     def at(k: np.ndarray) -> np.ndarray:  # the point's distance to vertex k: inf outside the ball
@@ -127,23 +129,17 @@ def _candidates(road: Road, vertices: np.ndarray, xy: np.ndarray, max_offset_m: 
         pos = np.minimum(np.searchsorted(key, rows * m + k), len(key) - 1)
         return np.where(valid & (key[pos] == rows * m + k), dist[pos], np.inf)
 
-    if key.size:  # a plateau's last vertex is its minimum
-        minimum = (at(cols - 1) >= dist) & (at(cols + 1) > dist)
-        rows, cols = rows[minimum], cols[minimum]
+    minimum = (at(cols - 1) >= dist) & (at(cols + 1) > dist)  # a plateau's last vertex is its minimum
+    rows, cols = rows[minimum], cols[minimum]  # each ball's nearest vertex is one: never empty
     before = (cols - 1) % m if road.closed else np.maximum(cols - 1, 0)
     after = np.minimum(cols, len(vertices) - 2)
-    found = [project_in_windows(xy[rows], vertices, seg, seg) for seg in (before, after)] if rows.size else []
-    out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    if found:
-        (j0, t0, d0), (j1, t1, d1) = found
-        nearer = d1 < d0
-        j, t, d = np.where(nearer, j1, j0), np.where(nearer, t1, t0), np.where(nearer, d1, d0)
-        s = road.s_m[j] + t * road.spacing_m
-        keep = d <= max_offset_m
-        for i in np.unique(rows[keep]):
-            sel = keep & (rows == i)
-            out[int(i)] = (s[sel], d[sel])
-    return out
+    (j0, t0, d0), (j1, t1, d1) = (project_in_windows(xy[rows], vertices, seg, seg) for seg in (before, after))
+    nearer = d1 < d0
+    j, t, d = np.where(nearer, j1, j0), np.where(nearer, t1, t0), np.where(nearer, d1, d0)
+    keep = d <= max_offset_m
+    rows, s, d = rows[keep], (road.s_m[j] + t * road.spacing_m)[keep], d[keep]
+    first = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])  # each point's first candidate
+    return {int(rows[a]): (s[a:b], d[a:b]) for a, b in zip(first, np.r_[first[1:], len(rows)], strict=True)}
 
 
 def _matched(road: Road, vertices: np.ndarray, xy: np.ndarray, t_s: np.ndarray, max_offset_m: float):
@@ -151,9 +147,8 @@ def _matched(road: Road, vertices: np.ndarray, xy: np.ndarray, t_s: np.ndarray, 
     :func:`plan_to_road`'s chain."""
     cands = _candidates(road, vertices, xy, max_offset_m)
     length = road.length_m
-    steps = np.diff(t_s)
     # fixes stamped in whole seconds come two to a stamp at 2 Hz: 0 s between them is up to one stamp
-    resolution = float(steps[steps > 0].min()) if (steps > 0).any() else 1.0
+    resolution = _time_step(t_s) or 1.0
     matched: dict[int, tuple[float, float]] = {}
     chain: list[tuple[int, np.ndarray]] = []  # (point, back pointers) of the current chain
     cost = prev = None
@@ -189,6 +184,12 @@ def _matched(road: Road, vertices: np.ndarray, xy: np.ndarray, t_s: np.ndarray, 
     if chain:
         close()
     return matched
+
+
+def _time_step(t_s: np.ndarray) -> float | None:
+    """The smallest time step > 0 between consecutive fixes (None if they share one stamp)."""
+    steps = np.diff(t_s)
+    return float(steps[steps > 0].min()) if (steps > 0).any() else None
 
 
 def find_runs(mapped: RideOnRoad, start_m: float, end_m: float, max_gap_s: float = 10.0) -> list[Run]:
@@ -228,10 +229,10 @@ def gate_speed(mapped: RideOnRoad, run: Run, gate_m: float) -> float:
         raise ValueError(
             f"gate_speed: the run from s = {s[0]:.1f} to {s[-1]:.1f} m does not pass gate_m = {gate_m}"
         )
-    steps = np.diff(t)
-    if not (steps > 0).any():
+    step = _time_step(t)
+    if step is None:
         raise ValueError(f"gate_speed: the fixes of the run through gate_m = {gate_m} share one time stamp")
     t_gate = t[int(np.argmax(s >= gate_m))]
     on = np.isfinite(mapped.s_m)
-    near = on & (np.abs(mapped.t_s - t_gate) <= steps[steps > 0].min() * (1 + 1e-9))
+    near = on & (np.abs(mapped.t_s - t_gate) <= step * (1 + 1e-9))
     return float(np.polyfit(mapped.t_s[near], mapped.s_m[near], 1)[0])
