@@ -28,7 +28,8 @@ The file::
 A row may also set ``eval_road``, ``eval_steps``, ``eval_episodes`` and ``model``. Run folders go to
 ``OUT/<row>/s<seed>``; each finished run writes ``sweep_run.json`` there, and a sweep
 run again reuses every run whose training settings are unchanged (re-scoring it when only
-the scoring or the package's version changed) and refuses one trained with other settings. The table:
+the scoring or the package's version changed) and refuses one trained with other settings;
+:meth:`Sweep.only` keeps some of the rows. The table:
 ``OUT/sweep.json``, ``OUT/runs.csv``, ``OUT/summary.md``, ``OUT/learning_curves.png``.
 """
 
@@ -100,6 +101,15 @@ class Sweep:
     split: str = TEST
     episodes: int = 1
     tasks: tuple[str, ...] = ()  # the scored tasks (all of the split when loaded)
+
+    def only(self, names: list[str]) -> Sweep:
+        """The sweep of the rows ``names`` alone (in the file's order): a ``ValueError`` that
+        names the file and the row for a name the file has no row of."""
+        known = [r.name for r in self.rows]
+        for name in names:
+            if name not in known:
+                raise ValueError(f"{self.source}: rows: no row {name!r} (the rows are {', '.join(known)})")
+        return dataclasses.replace(self, rows=tuple(r for r in self.rows if r.name in names))
 
     def jobs(self, out: Path, threads: int = 1) -> list[dict[str, Any]]:
         """One task for the executor per row × seed (plain values)."""
@@ -239,6 +249,10 @@ def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) ->
     for key, value in sb3.items():
         if isinstance(value, float) and not math.isfinite(value):
             raise ValueError(f"{where}.sb3.{key}: must be finite, got {value!r}")
+    if "action_noise_std" in sb3:
+        from baselines.train import noise_std_start
+
+        noise_std_start(sb3["action_noise_std"], f"{where}.sb3.action_noise_std")
     eval_road = spec.get("eval_road", "l218-like")
     if eval_road not in train_roads:
         raise ValueError(f"{where}.eval_road: {eval_road!r} is not a train task of {suite}")

@@ -33,6 +33,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=number(1, 256, integer=True),
         help="torch threads per run (default: cores / processes)",
     )
+    s.add_argument(
+        "--rows",
+        metavar="NAME[,NAME…]",
+        type=lambda v: [n.strip() for n in v.split(",") if n.strip()],
+        help="train and score these rows of FILE alone (the tables hold them alone)",
+    )
     s.add_argument("--dry-run", action="store_true", help="list the runs and stop")
     s.add_argument("--json", action="store_true", help="print OUT/sweep.json's rows")
     s.set_defaults(func=_sweep)
@@ -83,6 +89,10 @@ def _sweep(args: argparse.Namespace) -> int:
     from baselines.sweep import check_folders, load_sweep, run_sweep
 
     sweep = load_sweep(args.file)
+    if args.rows is not None:
+        if not args.rows:
+            raise ValueError("--rows: give at least one row name")
+        sweep = sweep.only(args.rows)
     out = Path(args.out)
     if args.dry_run:
         check_folders(sweep, out)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import inspect
 import json
+import math
 import shutil
 import tempfile
 import time
@@ -61,15 +62,22 @@ def schedule(value: Any, name: str = "value") -> Any:
     schedule from X at the start to 0 at the end of training; numbers pass unchanged."""
     if not isinstance(value, str):
         return value
+    from stable_baselines3.common.utils import LinearSchedule
+
+    return LinearSchedule(_linear_start(value, name), 0.0, 1.0)
+
+
+def _linear_start(value: str, name: str) -> float:
+    """X of ``"lin_X"`` (a finite number); a ``ValueError`` naming ``name`` otherwise."""
     try:
         if not value.startswith("lin_"):
             raise ValueError
         start = float(value[4:])
+        if not math.isfinite(start):
+            raise ValueError
     except ValueError:
         raise ValueError(f"{name} {value!r}: give a number or 'lin_<start>' (linear to 0)") from None
-    from stable_baselines3.common.utils import LinearSchedule
-
-    return LinearSchedule(start, 0.0, 1.0)
+    return start
 
 
 def train(
@@ -99,7 +107,8 @@ def train(
     between checkpoints. ``after_eval``: an SB3 callback called after each held-out
     evaluation (its ``parent`` the EvalCallback; returning False stops the training).
     ``overrides["action_noise_std"]`` (SAC, TD3): Gaussian exploration noise of that
-    standard deviation on each action (SB3's ``NormalActionNoise``). ``optimum``: solve the
+    standard deviation on each action (SB3's ``NormalActionNoise``); ``"lin_X"``: X decayed
+    linearly to 0 over the run. ``optimum``: solve the
     training road's OCP for the learning curve's line (and ``meta.json``).
 
     Nothing is lost: the run is trained in a fresh folder beside ``out`` and moved into
@@ -114,9 +123,9 @@ def train(
     schedules = {k: schedule(kwargs[k], k) for k in ("learning_rate", "clip_range") if k in kwargs}
     n = int(n_envs or spec["n_envs"])
     noise_std = kwargs.pop("action_noise_std", None)
-    noise = _action_noise(algo, noise_std)
     if timesteps < 1:
         raise ValueError(f"train: timesteps must be >= 1, got {timesteps}")
+    noise = _action_noise(algo, noise_std, draws=max(1, timesteps // n))  # a draw per rider per step
     for name, steps in (
         ("eval_freq_steps", eval_freq_steps),
         ("checkpoint_freq_steps", checkpoint_freq_steps),
@@ -219,18 +228,31 @@ def train(
     return final
 
 
-def _action_noise(algo: str, std: Any) -> dict[str, Any]:
-    """SB3's ``action_noise`` argument for a noise standard deviation (none for None)."""
+def _action_noise(algo: str, std: Any, draws: int) -> dict[str, Any]:
+    """SB3's ``action_noise`` argument for a noise standard deviation (none for None); for
+    ``"lin_X"``, X decayed linearly to 0 over each rider's ``draws`` draws."""
     if std is None:
         return {}
     if algo == "ppo":
         raise ValueError("train: action_noise_std is for SAC and TD3 (PPO's noise is its policy's)")
     from stable_baselines3.common.noise import NormalActionNoise
 
+    from baselines.noise import DecayingNormalNoise
+
+    start = noise_std_start(std)
+    if isinstance(std, str):
+        return {"action_noise": DecayingNormalNoise(start, draws)}
+    return {"action_noise": NormalActionNoise(np.zeros(2), np.full(2, float(start)))}
+
+
+def noise_std_start(std: Any, name: str = "train: action_noise_std") -> float:
+    """The exploration noise's standard deviation at the start (a number or ``"lin_X"``),
+    checked: a ``ValueError`` that names ``name`` and the value."""
     from descent_env.errors import check_number
 
-    check_number("train: action_noise_std", std, 0.0, 2.0, low_open=True)
-    return {"action_noise": NormalActionNoise(np.zeros(2), np.full(2, float(std)))}
+    start = _linear_start(std, name) if isinstance(std, str) else std
+    check_number(name, start, 0.0, 2.0, low_open=True)
+    return float(start)
 
 
 def _optimum_s(env_kwargs: dict[str, Any]) -> float | None:

@@ -31,6 +31,8 @@ env = { procedural_pool = 4 }
 sb3 = { n_steps = 128, batch_size = 64, n_epochs = 2 }
 """
 
+TD3_ROW = '[rows.td3]\nalgo = "td3"\nroad = "procedural"\ntimesteps = 512\n'
+
 
 def _file(tmp_path: Path, text: str) -> Path:
     path = tmp_path / "sweep.toml"
@@ -63,6 +65,14 @@ def _file(tmp_path: Path, text: str) -> Path:
         ),
         ("[rows.ppo]\nsb3 = { gamma = inf }", "rows.ppo.sb3.gamma: must be finite"),
         ('[rows."a b"]\nalgo = "ppo"', "a row's name is a folder name"),
+        (
+            TD3_ROW + 'sb3 = { action_noise_std = "lin_x" }',
+            "rows.td3.sb3.action_noise_std 'lin_x': give a number or 'lin_<start>'",
+        ),
+        (
+            TD3_ROW + 'sb3 = { action_noise_std = "lin_3" }',
+            "rows.td3.sb3.action_noise_std: must lie in",
+        ),
     ],
 )
 def test_a_bad_sweep_file_is_refused_by_field_and_value(tmp_path, change, message) -> None:
@@ -175,24 +185,38 @@ def test_a_sweep_on_a_local_ray_gives_the_local_result(tiny_sweep, tmp_path, loc
     assert [r["tasks"] for r in result["runs"]] == [r["tasks"] for r in local["runs"]]
 
 
-def test_the_sweep_command_exits_2_on_a_bad_file_and_lists_a_dry_run(tmp_path, capsys) -> None:
+def test_the_sweep_command_exits_2_on_a_bad_file_and_lists_a_dry_run_of_all_or_some_rows(
+    tmp_path, capsys
+) -> None:
     from descent_env.cli import main
 
     bad = _file(tmp_path, TINY.replace('road = "procedural"', 'road = "arcalis"'))
     assert main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert "rows.ppo.road: 'arcalis' is not a train task" in capsys.readouterr().err
-    good = _file(tmp_path, TINY)
+    two = TINY + TINY[TINY.index("[rows.ppo]") :].replace("[rows.ppo]", "[rows.longer]").replace(
+        "512", "1024"
+    )
+    good = _file(tmp_path, two)
     assert main(["sweep", str(good), "--out", str(tmp_path / "o"), "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert "ppo on procedural, 512 steps, seed 1" in out and "2 runs, scored on 2 test tasks" in out
+    assert "ppo on procedural, 512 steps, seed 1" in out and "4 runs, scored on 2 test tasks" in out
+    assert main(["sweep", str(good), "--out", str(tmp_path / "o"), "--dry-run", "--rows", "longer"]) == 0
+    out = capsys.readouterr().out
+    assert "longer/s1: ppo on procedural, 1,024 steps, seed 1" in out and "ppo/s0" not in out
+    assert "2 runs, scored on 2 test tasks" in out
     assert not (tmp_path / "o" / "ppo").exists()
+    for rows, message in [("longer,fast", "rows: no row 'fast' (the rows are ppo, longer)"),
+                          (",", "--rows: give at least one row name")]:  # fmt: skip
+        assert main(["sweep", str(good), "--out", str(tmp_path / "o"), "--rows", rows]) == 2
+        assert message in capsys.readouterr().err
 
 
-def test_td3_exploration_noise_is_recorded_and_its_model_loads(tmp_path) -> None:
-    run = train("redebus", "td3", 300, 0, tmp_path / "td3", eval_road=None, n_envs=1, progress_bar=False,
-                overrides={"learning_starts": 100, "action_noise_std": 0.3}, optimum=False)  # fmt: skip
+@pytest.mark.parametrize("std", [0.3, "lin_0.3"])
+def test_td3_exploration_noise_is_recorded_and_its_model_loads(tmp_path, std) -> None:
+    run = train("redebus", "td3", 300, 0, tmp_path / "td3", eval_road=None, n_envs=2, progress_bar=False,
+                overrides={"learning_starts": 100, "action_noise_std": std}, optimum=False)  # fmt: skip
     meta = json.loads((run / "meta.json").read_text())
-    assert meta["sb3_kwargs"]["action_noise_std"] == 0.3
+    assert meta["sb3_kwargs"]["action_noise_std"] == std
     load_agent(run)
     with pytest.raises(ValueError, match="action_noise_std: must lie in"):
         train(
