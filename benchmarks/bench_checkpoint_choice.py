@@ -5,6 +5,9 @@ is scored again with its final model on the same tasks; the two are compared per
 
     python benchmarks/bench_checkpoint_choice.py sweeps/descent-v1.toml --runs runs/sweep-v1 \
         --out docs/leaderboard/sweep/checkpoint_choice.json
+    python benchmarks/bench_checkpoint_choice.py sweeps/offpolicy-l218.toml --runs runs/sweep-offpolicy-l218 \
+        --rows td3-tuned-200k,td3-tuned-200k-tau005,td3-tuned-g099 \
+        --out docs/leaderboard/offpolicy-l218-td3/checkpoint_choice.json
 """
 
 from __future__ import annotations
@@ -35,8 +38,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--rows", help="some rows of the sweep alone (NAME,NAME…), as `descent sweep --rows`")
     args = p.parse_args(argv)
     sweep = load_sweep(args.sweep)
+    if args.rows:
+        sweep = sweep.only([n.strip() for n in args.rows.split(",") if n.strip()])
     jobs, best = [], {}
     for row in sweep.rows:
         for seed in sweep.seeds:
