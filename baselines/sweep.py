@@ -136,6 +136,14 @@ class Sweep:
 
 
 # ---------------------------------------------------------------------- the file
+def row_names(text: str) -> list[str]:
+    """The row names of ``--rows NAME,NAME…``; a ``ValueError`` for none."""
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise ValueError("--rows: give at least one row name")
+    return names
+
+
 def load_sweep(path: str | Path) -> Sweep:
     """The sweep in ``path`` (TOML), every field checked: a ``ValueError`` that names the
     file, the field and the value."""

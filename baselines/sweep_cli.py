@@ -36,7 +36,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--rows",
         metavar="NAME[,NAME…]",
-        type=lambda v: [n.strip() for n in v.split(",") if n.strip()],
         help="train and score these rows of FILE alone (the tables hold them alone)",
     )
     s.add_argument("--dry-run", action="store_true", help="list the runs and stop")
@@ -86,13 +85,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _sweep(args: argparse.Namespace) -> int:
     from baselines.executor import make_executor
-    from baselines.sweep import check_folders, load_sweep, run_sweep
+    from baselines.sweep import check_folders, load_sweep, row_names, run_sweep
 
     sweep = load_sweep(args.file)
     if args.rows is not None:
-        if not args.rows:
-            raise ValueError("--rows: give at least one row name")
-        sweep = sweep.only(args.rows)
+        sweep = sweep.only(row_names(args.rows))
     out = Path(args.out)
     if args.dry_run:
         check_folders(sweep, out)

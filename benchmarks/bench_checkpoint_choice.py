@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from baselines.stats import summary
-from baselines.sweep import RUN_RECORD, load_sweep, score_run
+from baselines.sweep import RUN_RECORD, load_sweep, row_names, score_run
 from descent_env.files import write_atomic
 
 
@@ -41,8 +41,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rows", help="some rows of the sweep alone (NAME,NAME…), as `descent sweep --rows`")
     args = p.parse_args(argv)
     sweep = load_sweep(args.sweep)
-    if args.rows:
-        sweep = sweep.only([n.strip() for n in args.rows.split(",") if n.strip()])
+    if args.rows is not None:
+        sweep = sweep.only(row_names(args.rows))
     jobs, best = [], {}
     for row in sweep.rows:
         for seed in sweep.seeds:
