@@ -2,12 +2,16 @@
 default, Ray (an existing distributed engine) when a cluster address is given.
 
 ``executor.map(fn, tasks)`` calls the module-level function ``fn`` on each task (a dict of
-plain values) and returns the results in task order.
+plain values) and returns the results in task order. Locally, SIGTERM or Ctrl-C stops the
+runs under way at once (each worker's ``finally`` blocks run: a training run removes its
+temporary folder); a task that fails lets the runs under way finish and cancels the rest.
 """
 
 from __future__ import annotations
 
+import functools
 import os
+import sys
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
@@ -26,8 +30,36 @@ class LocalExecutor:
 
         # spawn: torch and IPOPT threads do not survive a fork well
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(min(self.processes, len(tasks)), mp_context=ctx) as pool:
-            return list(pool.map(fn, tasks))
+        before = set(multiprocessing.active_children())
+        pool = ProcessPoolExecutor(
+            min(self.processes, len(tasks)), mp_context=ctx, initializer=_exit_on_sigterm
+        )
+        try:
+            return list(pool.map(functools.partial(_in_worker, fn), tasks))
+        except (KeyboardInterrupt, SystemExit):  # Ctrl-C or SIGTERM: stop the runs under way now
+            pool.shutdown(wait=False, cancel_futures=True)
+            workers = [p for p in multiprocessing.active_children() if p not in before]
+            for p in workers:
+                p.terminate()  # SystemExit in the worker: a run removes its temporaries
+            for p in workers:
+                p.join(30)
+            raise
+        finally:  # a failed task: the runs under way finish (and are kept), the others are cancelled
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _in_worker(fn: Callable[[dict], Any], task: dict) -> Any:
+    try:
+        return fn(task)
+    except SystemExit as e:  # the worker's SIGTERM, the run's cleanup done: end the worker
+        os._exit(e.code if isinstance(e.code, int) else 1)
+
+
+def _exit_on_sigterm() -> None:
+    """A worker's SIGTERM as SystemExit, so that ``finally`` and ``except`` blocks run."""
+    import signal
+
+    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
 
 
 class RayExecutor:

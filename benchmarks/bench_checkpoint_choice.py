@@ -15,21 +15,19 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
+from baselines.executor import LocalExecutor
 from baselines.stats import summary
 from baselines.sweep import RUN_RECORD, load_sweep, row_names, score_run
 from descent_env.files import write_atomic
 
 
-def final_scores(args: tuple[str, str, list[str], int]) -> list[float]:
-    folder, suite, names, episodes = args
-    scoring = {"model": "final", "tasks": names, "episodes": episodes}
-    return [t["score"] for t in score_run(Path(folder), suite, scoring)["tasks"]]
+def final_scores(job: dict) -> list[float]:
+    scoring = {"model": "final", "tasks": job["tasks"], "episodes": job["episodes"]}
+    return [t["score"] for t in score_run(Path(job["folder"]), job["suite"], scoring)["tasks"]]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -40,21 +38,29 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--rows", help="some rows of the sweep alone (NAME,NAME…), as `descent sweep --rows`")
     args = p.parse_args(argv)
-    sweep = load_sweep(args.sweep)
-    if args.rows is not None:
-        sweep = sweep.only(row_names(args.rows))
-    jobs, best = [], {}
-    for row in sweep.rows:
-        for seed in sweep.seeds:
-            folder = args.runs / row.name / f"s{seed}"
-            record = json.loads((folder / RUN_RECORD).read_text())
-            best.setdefault(row.name, []).append([t["score"] for t in record["tasks"]])
-            jobs.append((row.name, (str(folder), sweep.suite, list(sweep.tasks), sweep.episodes)))
-    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
-        finals = list(pool.map(final_scores, [j for _, j in jobs]))
+    try:
+        sweep = load_sweep(args.sweep)
+        if args.rows is not None:
+            sweep = sweep.only(row_names(args.rows))
+        if args.workers < 1:
+            raise ValueError(f"--workers: at least 1, got {args.workers}")
+        jobs, best = [], {}
+        for row in sweep.rows:
+            for seed in sweep.seeds:
+                folder = args.runs / row.name / f"s{seed}"
+                if not (folder / RUN_RECORD).is_file():
+                    raise ValueError(f"{folder}: no {RUN_RECORD}: the sweep's run is not trained and scored")
+                record = json.loads((folder / RUN_RECORD).read_text())
+                best.setdefault(row.name, []).append([t["score"] for t in record["tasks"]])
+                jobs.append({"row": row.name, "folder": str(folder), "suite": sweep.suite,
+                             "tasks": list(sweep.tasks), "episodes": sweep.episodes})  # fmt: skip
+    except ValueError as e:
+        print(f"bench_checkpoint_choice: error: {e}", file=sys.stderr)
+        return 2
+    finals = LocalExecutor(args.workers).map(final_scores, jobs)
     final: dict[str, list] = {}
-    for (name, _), scores in zip(jobs, finals, strict=True):
-        final.setdefault(name, []).append(scores)
+    for job, scores in zip(jobs, finals, strict=True):
+        final.setdefault(job["row"], []).append(scores)
     rows = []
     for name in best:
         b, f = np.array(best[name]), np.array(final[name])
