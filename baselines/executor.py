@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import functools
 import os
-import sys
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
@@ -32,34 +31,62 @@ class LocalExecutor:
         ctx = multiprocessing.get_context("spawn")
         before = set(multiprocessing.active_children())
         pool = ProcessPoolExecutor(
-            min(self.processes, len(tasks)), mp_context=ctx, initializer=_exit_on_sigterm
+            min(self.processes, len(tasks)), mp_context=ctx, initializer=_worker_signals
         )
         try:
-            return list(pool.map(functools.partial(_in_worker, fn), tasks))
-        except (KeyboardInterrupt, SystemExit):  # Ctrl-C or SIGTERM: stop the runs under way now
+            try:
+                results = list(pool.map(functools.partial(_in_worker, fn), tasks))
+            except (
+                Exception
+            ):  # a failed task: the runs under way finish (and are kept), the rest are cancelled
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
+            return results
+        except (KeyboardInterrupt, SystemExit):  # Ctrl-C or SIGTERM, even while waiting: stop the runs now
             pool.shutdown(wait=False, cancel_futures=True)
             workers = [p for p in multiprocessing.active_children() if p not in before]
             for p in workers:
-                p.terminate()  # SystemExit in the worker: a run removes its temporaries
+                p.terminate()  # _Terminated in the worker: a run's cleanup runs
             for p in workers:
-                p.join(30)
+                p.join(60)
+                if p.is_alive():  # stuck in native code: no cleanup
+                    p.kill()
             raise
-        finally:  # a failed task: the runs under way finish (and are kept), the others are cancelled
-            pool.shutdown(wait=True, cancel_futures=True)
+
+
+class _Terminated(SystemExit):
+    """A worker's SIGTERM."""
+
+
+_stopping = False  # in a worker: a SIGTERM came; a second one must not cut the first's cleanup short
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    global _stopping
+    if not _stopping:
+        _stopping = True
+        raise _Terminated(128 + signum)
+
+
+def _worker_signals() -> None:
+    """A worker stops on SIGTERM (raised once, as ``_Terminated``); Ctrl-C reaches it as the
+    parent's SIGTERM, so that one signal, not two, interrupts a run's cleanup."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _on_sigterm)
 
 
 def _in_worker(fn: Callable[[dict], Any], task: dict) -> Any:
+    if _stopping:
+        os._exit(143)
     try:
         return fn(task)
-    except SystemExit as e:  # the worker's SIGTERM, the run's cleanup done: end the worker
-        os._exit(e.code if isinstance(e.code, int) else 1)
-
-
-def _exit_on_sigterm() -> None:
-    """A worker's SIGTERM as SystemExit, so that ``finally`` and ``except`` blocks run."""
-    import signal
-
-    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+    except _Terminated as e:  # the run's cleanup done: end the worker
+        os._exit(int(e.code))
+    except SystemExit as e:  # the task's own sys.exit: a failed task, not a stop
+        raise RuntimeError(f"the task called sys.exit({e.code!r})") from None
 
 
 class RayExecutor:

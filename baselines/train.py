@@ -145,70 +145,78 @@ def train(
         raise FileExistsError(f"{final}: exists and is not a folder")
     final.parent.mkdir(parents=True, exist_ok=True)
     folder = Path(tempfile.mkdtemp(prefix=f".{final.name}.training-", dir=final.parent))
-    vec = make_vec_env(n, seed=seed, **env_kwargs)
-    if spec["normalize_reward"]:
-        vec = VecNormalize(vec, norm_obs=False, norm_reward=True, gamma=kwargs["gamma"])
-    if algo == "ppo":  # a rollout of n_steps per rider; keep the batch a divisor of it
-        kwargs["batch_size"] = min(kwargs["batch_size"], kwargs["n_steps"] * n)
-    model = _algo_class(algo)(  # a copy: SB3's SAC adds use_sde to policy_kwargs, in place
-        "MlpPolicy", vec, seed=seed, verbose=0, device="cpu", **(copy.deepcopy(kwargs) | schedules | noise)
-    )
-    formats = ["csv"]
-    try:
-        import tensorboard  # noqa: F401
-
-        formats.append("tensorboard")
-    except ImportError:
-        pass
-    model.set_logger(configure(str(folder), formats))
-    callbacks = [CheckpointCallback(max(checkpoint_freq_steps // n, 1), str(folder / "checkpoints"), "model")]
-    if eval_road is not None:
-        held_out = {  # the task from its start: no random starts in evaluation
-            **env_kwargs,
-            "random_start": False,
-            **({"road": "l218-like", "procedural": True} if eval_road == "procedural" else
-               {"road": eval_road, "procedural": False, "road_pool": ()}),
-        }  # fmt: skip
-        eval_vec = make_vec_env(1, seed=10_000 + seed, **held_out)
+    vec = None
+    try:  # from here on, any exit removes the temporary folder
+        vec = make_vec_env(n, seed=seed, **env_kwargs)
         if spec["normalize_reward"]:
-            eval_vec = VecNormalize(eval_vec, norm_obs=False, norm_reward=False, training=False)
-        callbacks.append(
-            EvalCallback(
-                eval_vec,
-                n_eval_episodes=eval_episodes,
-                eval_freq=max(eval_freq_steps // n, 1),
-                log_path=str(folder / "eval"),
-                best_model_save_path=str(folder / "best"),
-                deterministic=True,
-                callback_after_eval=after_eval,
-                verbose=int(progress_bar),
-            )
+            vec = VecNormalize(vec, norm_obs=False, norm_reward=True, gamma=kwargs["gamma"])
+        if algo == "ppo":  # a rollout of n_steps per rider; keep the batch a divisor of it
+            kwargs["batch_size"] = min(kwargs["batch_size"], kwargs["n_steps"] * n)
+        model = _algo_class(algo)(  # a copy: SB3's SAC adds use_sde to policy_kwargs, in place
+            "MlpPolicy",
+            vec,
+            seed=seed,
+            verbose=0,
+            device="cpu",
+            **(copy.deepcopy(kwargs) | schedules | noise),
         )
-    elif after_eval is not None:
-        raise ValueError("train: after_eval needs a held-out evaluation (an eval_road)")
-    obs_dim = int(vec.observation_space.shape[0])
-    env_config = vec.get_attr("config")[0]
-    meta = {
-        "algo": algo,
-        "hyperparams_version": VERSION,
-        "sb3_kwargs": {k: v for k, v in kwargs.items() if k != "policy_kwargs"}
-        | ({} if noise_std is None else {"action_noise_std": noise_std})
-        | {
-            "policy_kwargs": {
-                k: list(v) if isinstance(v, tuple) else v for k, v in kwargs["policy_kwargs"].items()
-            }
-        },
-        "n_envs": n,
-        "env_kwargs": env_kwargs_to_json(env_kwargs),
-        "observation_dim": obs_dim,
-        "action_scale_mps2": [env_config.ax_scale_mps2, env_config.ay_scale_mps2],
-        "timesteps": int(timesteps),
-        "seed": seed,
-        "eval_road": eval_road,
-    }
-    write_atomic(folder / META, json.dumps(meta, indent=2))  # now: checkpoints load during training
-    optimum_s = None
-    try:
+        formats = ["csv"]
+        try:
+            import tensorboard  # noqa: F401
+
+            formats.append("tensorboard")
+        except ImportError:
+            pass
+        model.set_logger(configure(str(folder), formats))
+        callbacks = [
+            CheckpointCallback(max(checkpoint_freq_steps // n, 1), str(folder / "checkpoints"), "model")
+        ]
+        if eval_road is not None:
+            held_out = {  # the task from its start: no random starts in evaluation
+                **env_kwargs,
+                "random_start": False,
+                **({"road": "l218-like", "procedural": True} if eval_road == "procedural" else
+                   {"road": eval_road, "procedural": False, "road_pool": ()}),
+            }  # fmt: skip
+            eval_vec = make_vec_env(1, seed=10_000 + seed, **held_out)
+            if spec["normalize_reward"]:
+                eval_vec = VecNormalize(eval_vec, norm_obs=False, norm_reward=False, training=False)
+            callbacks.append(
+                EvalCallback(
+                    eval_vec,
+                    n_eval_episodes=eval_episodes,
+                    eval_freq=max(eval_freq_steps // n, 1),
+                    log_path=str(folder / "eval"),
+                    best_model_save_path=str(folder / "best"),
+                    deterministic=True,
+                    callback_after_eval=after_eval,
+                    verbose=int(progress_bar),
+                )
+            )
+        elif after_eval is not None:
+            raise ValueError("train: after_eval needs a held-out evaluation (an eval_road)")
+        obs_dim = int(vec.observation_space.shape[0])
+        env_config = vec.get_attr("config")[0]
+        meta = {
+            "algo": algo,
+            "hyperparams_version": VERSION,
+            "sb3_kwargs": {k: v for k, v in kwargs.items() if k != "policy_kwargs"}
+            | ({} if noise_std is None else {"action_noise_std": noise_std})
+            | {
+                "policy_kwargs": {
+                    k: list(v) if isinstance(v, tuple) else v for k, v in kwargs["policy_kwargs"].items()
+                }
+            },
+            "n_envs": n,
+            "env_kwargs": env_kwargs_to_json(env_kwargs),
+            "observation_dim": obs_dim,
+            "action_scale_mps2": [env_config.ax_scale_mps2, env_config.ay_scale_mps2],
+            "timesteps": int(timesteps),
+            "seed": seed,
+            "eval_road": eval_road,
+        }
+        write_atomic(folder / META, json.dumps(meta, indent=2))  # now: checkpoints load during training
+        optimum_s = None
         t0 = time.perf_counter()
         model.learn(total_timesteps=int(timesteps), callback=callbacks, progress_bar=progress_bar)
         wall = time.perf_counter() - t0
@@ -223,7 +231,8 @@ def train(
         shutil.rmtree(folder, ignore_errors=True)  # the interrupted run; an earlier one in `out` is untouched
         raise
     finally:
-        vec.close()
+        if vec is not None:
+            vec.close()
     replace_folder(folder, final)
     return final
 

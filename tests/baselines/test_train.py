@@ -90,6 +90,13 @@ def test_bad_models_and_algorithms(ppo_run, tmp_path) -> None:
         make_controller("bogus", other_layout)
 
 
+def test_a_run_refused_while_it_sets_up_leaves_no_temporary_folder(tmp_path) -> None:
+    with pytest.raises(ValueError, match="after_eval needs a held-out evaluation"):
+        train("redebus", "ppo", 64, 0, tmp_path / "run", eval_road=None, after_eval=lambda *_: True,
+              n_envs=1, progress_bar=False)  # fmt: skip
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_train_cli_rejects_an_unknown_algorithm(tmp_path, capsys) -> None:
     from descent_env.cli import main
 
