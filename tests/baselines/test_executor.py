@@ -65,7 +65,10 @@ def run(task):  # a long run holding a temporary file, removed (slowly) when it 
         tmp.unlink(missing_ok=True)
 
 if __name__ == "__main__":
+    import faulthandler
+    faulthandler.dump_traceback_later(50)  # a hang shows where it is
     signal.signal(signal.SIGTERM, lambda s, f: sys.exit(128 + s))  # as the CLI does
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # as a terminal's (a background job ignores it)
     folder = Path(sys.argv[1])
     try:
         LocalExecutor(2).map(run, [{"tmp": str(folder / f"run{i}")} for i in range(3)])
