@@ -36,9 +36,7 @@ class LocalExecutor:
         try:
             try:
                 results = list(pool.map(functools.partial(_in_worker, fn), tasks))
-            except (
-                Exception
-            ):  # a failed task: the runs under way finish (and are kept), the rest are cancelled
+            except Exception:  # a failed task: the runs under way finish (and are kept), the rest cancelled
                 pool.shutdown(wait=True, cancel_futures=True)
                 raise
             pool.shutdown(wait=True)

@@ -8,6 +8,8 @@ is scored again with its final model on the same tasks; the two are compared per
     python benchmarks/bench_checkpoint_choice.py sweeps/offpolicy-l218.toml --runs runs/sweep-offpolicy-l218 \
         --rows td3-tuned-200k,td3-tuned-200k-tau005,td3-tuned-g099 \
         --out docs/leaderboard/offpolicy-l218-td3/checkpoint_choice.json
+    python benchmarks/bench_checkpoint_choice.py sweeps/offpolicy-l218.toml --runs runs/sweep-offpolicy-l218 \
+        --rows sac-tuned-300k --out docs/leaderboard/offpolicy-l218-sac300k/checkpoint_choice.json
 """
 
 from __future__ import annotations
