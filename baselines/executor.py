@@ -4,7 +4,9 @@ default, Ray (an existing distributed engine) when a cluster address is given.
 ``executor.map(fn, tasks)`` calls the module-level function ``fn`` on each task (a dict of
 plain values) and returns the results in task order. Locally, SIGTERM or Ctrl-C stops the
 runs under way at once (each worker's ``finally`` blocks run: a training run removes its
-temporary folder); a task that fails lets the runs under way finish and cancels the rest.
+temporary folder; the workers then end with the pool, not killed, which in Python 3.11
+leaves the pool's manager thread in a broken state that prints errors at exit); a task
+that fails lets the runs under way finish and cancels the rest.
 """
 
 from __future__ import annotations
@@ -42,34 +44,35 @@ class LocalExecutor:
             pool.shutdown(wait=True)
             return results
         except (KeyboardInterrupt, SystemExit):  # Ctrl-C or SIGTERM, even while waiting: stop the runs now
-            pool.shutdown(wait=False, cancel_futures=True)
-            workers = [p for p in multiprocessing.active_children() if p not in before]
-            for p in workers:
-                p.terminate()  # _Terminated in the worker: a run's cleanup runs
-            for p in workers:
-                p.join(60)
-                if p.is_alive():  # stuck in native code: no cleanup
-                    p.kill()
+            for p in multiprocessing.active_children():
+                if p not in before:
+                    p.terminate()  # _Terminated in a worker's run: its cleanup runs, the worker lives on
+            pool.shutdown(wait=True, cancel_futures=True)  # the workers, their runs ended, exit as usual
             raise
 
 
 class _Terminated(SystemExit):
-    """A worker's SIGTERM."""
+    """A worker's SIGTERM, raised in the run under way."""
 
 
-_stopping = False  # in a worker: a SIGTERM came; a second one must not cut the first's cleanup short
+class _Stopped(Exception):
+    """A task stopped by SIGTERM (or not started after one)."""
+
+
+_stopping = False  # in a worker: a SIGTERM came (a second one must not cut the first's cleanup short)
+_running = False  # in a worker: inside a task
 
 
 def _on_sigterm(signum: int, frame: Any) -> None:
     global _stopping
-    if not _stopping:
-        _stopping = True
+    first, _stopping = not _stopping, True
+    if first and _running:
         raise _Terminated(128 + signum)
 
 
 def _worker_signals() -> None:
-    """A worker stops on SIGTERM (raised once, as ``_Terminated``); Ctrl-C reaches it as the
-    parent's SIGTERM, so that one signal, not two, interrupts a run's cleanup."""
+    """A worker's run stops on SIGTERM (raised once, as ``_Terminated``); Ctrl-C reaches it as
+    the parent's SIGTERM, so that one signal, not two, interrupts a run's cleanup."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -77,14 +80,18 @@ def _worker_signals() -> None:
 
 
 def _in_worker(fn: Callable[[dict], Any], task: dict) -> Any:
+    global _running
     if _stopping:
-        os._exit(143)
+        raise _Stopped("stopped before it started")
+    _running = True
     try:
         return fn(task)
-    except _Terminated as e:  # the run's cleanup done: end the worker
-        os._exit(int(e.code))
+    except _Terminated:  # the run's cleanup done: the worker waits for the pool's shutdown
+        raise _Stopped("stopped by SIGTERM") from None
     except SystemExit as e:  # the task's own sys.exit: a failed task, not a stop
         raise RuntimeError(f"the task called sys.exit({e.code!r})") from None
+    finally:
+        _running = False
 
 
 class RayExecutor:

@@ -71,7 +71,7 @@ if __name__ == "__main__":
     signal.signal(signal.SIGINT, signal.default_int_handler)  # as a terminal's (a background job ignores it)
     folder = Path(sys.argv[1])
     try:
-        LocalExecutor(2).map(run, [{"tmp": str(folder / f"run{i}")} for i in range(3)])
+        LocalExecutor(2).map(run, [{"tmp": str(folder / f"run{i}")} for i in range(5)])
     except KeyboardInterrupt:
         sys.exit(130)
 """
@@ -86,7 +86,13 @@ def test_a_stop_ends_the_runs_under_way_and_each_cleanup_runs_whole(tmp_path: Pa
     script = tmp_path / "sweep.py"
     script.write_text(textwrap.dedent(_SCRIPT))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parents[2]), *sys.path])}
-    proc = subprocess.Popen([sys.executable, str(script), str(tmp_path)], env=env, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, str(script), str(tmp_path)],
+        env=env,
+        start_new_session=True,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 60
         while len(list(tmp_path.glob("run*"))) < 2:  # both workers are inside a run
@@ -97,8 +103,10 @@ def test_a_stop_ends_the_runs_under_way_and_each_cleanup_runs_whole(tmp_path: Pa
             os.killpg(proc.pid, sig)
         else:
             proc.send_signal(sig)
-        assert proc.wait(timeout=60) == rc  # the runs sleep 120 s: waiting for them would time out
+        _, err = proc.communicate(timeout=60)  # the runs sleep 120 s: waiting for them would time out
+        assert proc.returncode == rc
+        assert "Traceback" not in err and "Exception" not in err, err  # nor the pool's own errors at exit
     finally:
         with contextlib.suppress(ProcessLookupError):  # the parent and any worker left
             os.killpg(proc.pid, signal.SIGKILL)
-    assert list(tmp_path.glob("run*")) == []  # each run's cleanup ran whole; the third never started
+    assert list(tmp_path.glob("run*")) == []  # each run's cleanup ran whole; the others never started
