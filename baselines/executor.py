@@ -4,9 +4,9 @@ default, Ray (an existing distributed engine) when a cluster address is given.
 ``executor.map(fn, tasks)`` calls the module-level function ``fn`` on each task (a dict of
 plain values) and returns the results in task order. Locally, SIGTERM or Ctrl-C stops the
 runs under way at once (each worker's ``finally`` blocks run: a training run removes its
-temporary folder; the workers then end with the pool, not killed, which in Python 3.11
-leaves the pool's manager thread in a broken state that prints errors at exit); a task
-that fails lets the runs under way finish and cancels the rest.
+temporary folder) and the workers end with the pool's shutdown (killing them instead breaks
+Python 3.11's pool, which then prints errors at exit); a task that fails lets the runs
+under way finish and cancels the rest.
 """
 
 from __future__ import annotations
@@ -52,7 +52,8 @@ class LocalExecutor:
 
 
 class _Terminated(SystemExit):
-    """A worker's SIGTERM, raised in the run under way."""
+    """A worker's SIGTERM, raised in the run under way (a SystemExit, so that a task's own
+    ``except Exception`` does not swallow it)."""
 
 
 class _Stopped(Exception):
