@@ -79,6 +79,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument(
         "--threads", type=number(1, 256, integer=True), help="torch threads (default: torch's, the cores)"
     )
+    t.add_argument(
+        "--seeds",
+        type=number(1, 100, integer=True),
+        default=1,
+        help="training seeds a trial (SEED, SEED+1, …), scored by the mean of their bests",
+    )
     t.add_argument("--json", action="store_true", help="print best.json")
     t.set_defaults(func=_tune)
 
@@ -129,7 +135,7 @@ def _tune(args: argparse.Namespace) -> int:
     result = tune(args.algo, args.out, road=args.road, trials=args.trials, timeout_s=args.timeout_s,
                   timesteps=args.timesteps, eval_steps=args.eval_steps, eval_road=args.eval_road,
                   env_kwargs=env_kwargs, n_envs=args.n_envs, seed=args.seed,
-                  startup_trials=args.startup_trials, threads=args.threads)  # fmt: skip
+                  startup_trials=args.startup_trials, threads=args.threads, seeds=args.seeds)  # fmt: skip
     if args.json:
         print(json.dumps(result, indent=2))
     else:

@@ -2,12 +2,16 @@
 sampler, a median pruner fed by the held-out evaluations during training (a trial whose
 evaluations trail the median of earlier trials at the same step is stopped), a budget in
 trials and wall time, and the study in SQLite (``OUT/study.db``) so that a search can be
-resumed or run by several processes at once. Trained on the benchmark's train split only.
+resumed or run by several processes at once (each with its own ``seed``: the sampler's
+seed, and the first training seed). Trained on the benchmark's train split only.
 
 The objective is the best held-out evaluation return of the trial (minus the time on the
 eval road, crash penalties included), the model the benchmark's sweeps score (``model =
-"best"``). ``OUT/best.json`` holds the best trial's SB3 arguments, ready for a sweep row's
-``sb3`` table or ``descent train --sb3``; ``OUT/trials.csv`` every trial.
+"best"``); with ``seeds`` > 1, each trial trains that many seeds one after another and
+scores the mean of their bests (a setting that peaks for one seed alone scores less), the
+pruner seeing their evaluations in order, seed after seed. ``OUT/best.json`` holds the
+best trial's SB3 arguments, ready for a sweep row's ``sb3`` table or ``descent train
+--sb3``; ``OUT/trials.csv`` every trial.
 """
 
 from __future__ import annotations
@@ -69,9 +73,10 @@ def sample_td3(trial) -> dict[str, Any]:
 SAMPLERS = {"ppo": sample_ppo, "sac": sample_sac, "td3": sample_td3}
 
 
-def _pruning_callback(trial):
-    """Called after each held-out evaluation: reports it to the trial and stops the
-    training where the pruner says so."""
+def _pruning_callback(trial, first_step: int = 0):
+    """Called after each held-out evaluation: reports it to the trial (as step
+    ``first_step`` + its number: a trial's later seeds go on from its earlier ones') and
+    stops the training where the pruner says so."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Report(BaseCallback):
@@ -87,7 +92,7 @@ def _pruning_callback(trial):
 
         def _on_step(self) -> bool:
             self.evaluations += 1
-            trial.report(float(self.parent.last_mean_reward), self.evaluations)
+            trial.report(float(self.parent.last_mean_reward), first_step + self.evaluations)
             if trial.should_prune():
                 self.pruned = True
                 return False
@@ -110,10 +115,13 @@ def tune(
     seed: int = 0,
     startup_trials: int = 5,
     threads: int | None = None,
+    seeds: int = 1,
 ) -> dict[str, Any]:
     """Search ``algo``'s hyperparameters on the train task ``road`` (see the module
     docstring); returns what ``OUT/best.json`` holds. ``threads``: torch's threads (two
-    searches side by side on two cores: one each)."""
+    searches side by side on two cores: one each). ``seeds``: training seeds a trial
+    (``seed``, ``seed + 1``, …; their runs in ``trials/NNNN/sK``, one seed's in
+    ``trials/NNNN``)."""
     import optuna
 
     from baselines.sweep import train_env
@@ -133,6 +141,9 @@ def tune(
     check_number("tune: seed", seed, 0, 2**31 - 1, integer=True)
     check_number("tune: startup_trials", startup_trials, 0, 10_000, integer=True)
     check_number("tune: threads", threads, 1, 256, integer=True, optional=True)
+    check_number("tune: seeds", seeds, 1, 100, integer=True)
+    if seed + seeds - 1 > 2**31 - 1:
+        raise ValueError(f"tune: seeds {seed} … {seed + seeds - 1} go past 2**31 - 1")
     if threads is not None:
         import torch
 
@@ -144,18 +155,25 @@ def tune(
     def objective(trial) -> float:
         params = SAMPLERS[algo](trial)
         trial.set_user_attr("sb3", params)
-        report = _pruning_callback(trial)
-        t0 = time.perf_counter()
-        train(base_road, algo, timesteps, seed, out / "trials" / f"{trial.number:04d}", env_kwargs=kwargs,
-              eval_road=eval_road, eval_freq_steps=eval_steps, eval_episodes=1, n_envs=n_envs,
-              progress_bar=False, overrides=params, checkpoint_freq_steps=timesteps,
-              after_eval=report, optimum=False)  # fmt: skip
-        trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 1))
-        if report.pruned:
-            raise optuna.TrialPruned()
-        if report.evaluations == 0:
-            raise ValueError(f"tune: no held-out evaluation in {timesteps} steps (eval_steps {eval_steps})")
-        return report.best
+        folder = out / "trials" / f"{trial.number:04d}"
+        t0, bests, reported = time.perf_counter(), [], 0
+        for k in range(seeds):
+            report = _pruning_callback(trial, first_step=reported)
+            train(base_road, algo, timesteps, seed + k, folder / f"s{seed + k}" if seeds > 1 else folder,
+                  env_kwargs=kwargs, eval_road=eval_road, eval_freq_steps=eval_steps, eval_episodes=1,
+                  n_envs=n_envs, progress_bar=False, overrides=params, checkpoint_freq_steps=timesteps,
+                  after_eval=report, optimum=False)  # fmt: skip
+            trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 1))
+            if report.pruned:
+                raise optuna.TrialPruned()
+            if report.evaluations == 0:
+                raise ValueError(
+                    f"tune: no held-out evaluation in {timesteps} steps (eval_steps {eval_steps})"
+                )
+            bests.append(report.best)
+            reported += report.evaluations
+        trial.set_user_attr("seed_bests", bests)
+        return sum(bests) / len(bests)
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(
@@ -166,6 +184,12 @@ def tune(
         sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=startup_trials),
         pruner=optuna.pruners.MedianPruner(n_startup_trials=startup_trials, n_warmup_steps=2),
     )
+    stored = study.user_attrs.get("seeds", 1 if study.trials else None)  # (a study before seeds: one)
+    if stored is not None and stored != seeds:
+        raise ValueError(
+            f"tune: {out / 'study.db'} scores {stored} seed(s) a trial; seeds {seeds} would mix them"
+        )
+    study.set_user_attr("seeds", seeds)
     study.optimize(objective, n_trials=trials, timeout=timeout_s, catch=(ValueError, RuntimeError))
     return write_results(study, algo, road, out)
 
@@ -177,11 +201,11 @@ def write_results(study, algo: str, road: str, out: Path) -> dict[str, Any]:
     done = [t for t in study.trials if t.state == states.COMPLETE]
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["trial", "state", "value", "wall_s", "sb3"])
+    w.writerow(["trial", "state", "value", "seed_bests", "wall_s", "sb3"])
     for t in study.trials:
-        w.writerow(
-            [t.number, t.state.name, t.value, t.user_attrs.get("wall_s"), json.dumps(t.user_attrs.get("sb3"))]
-        )
+        bests = t.user_attrs.get("seed_bests")
+        w.writerow([t.number, t.state.name, t.value, "" if bests is None else json.dumps(bests),
+                    t.user_attrs.get("wall_s"), json.dumps(t.user_attrs.get("sb3"))])  # fmt: skip
     write_atomic(out / "trials.csv", buf.getvalue())
     result: dict[str, Any] = {
         "algo": algo,
@@ -195,5 +219,7 @@ def write_results(study, algo: str, road: str, out: Path) -> dict[str, Any]:
         best = max(done, key=lambda t: t.value)
         result |= {"best_trial": best.number, "value": best.value, "sb3": best.user_attrs["sb3"],
                    "folder": str(out / "trials" / f"{best.number:04d}")}  # fmt: skip
+        if "seed_bests" in best.user_attrs:
+            result["seed_bests"] = best.user_attrs["seed_bests"]
     write_atomic(out / "best.json", json.dumps(result, indent=2))
     return result

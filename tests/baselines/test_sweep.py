@@ -289,3 +289,30 @@ def test_a_tiny_optuna_search_writes_its_best_and_resumes(tmp_path) -> None:
         tune("ppo", tmp_path, timeout_s=float("nan"))
     with pytest.raises(ValueError, match="threads: must"):
         tune("ppo", tmp_path, threads=0)
+
+
+def test_a_search_over_two_seeds_scores_the_mean_of_their_best_evaluations(tmp_path) -> None:
+    optuna = pytest.importorskip("optuna")
+    from baselines.tune import tune
+
+    kwargs = {"timesteps": 256, "eval_steps": 128, "n_envs": 2, "startup_trials": 1, "road": "procedural",
+              "env_kwargs": {"procedural_pool": 4}, "seed": 3}  # fmt: skip
+    result = tune("ppo", tmp_path, trials=1, seeds=2, **kwargs)
+    trial = tmp_path / "trials" / "0000"
+    # the reference: each seed's evaluations as its EvalCallback wrote them to its folder
+    evals = [np.load(trial / f"s{k}" / "eval" / "evaluations.npz")["results"].mean(axis=1) for k in (3, 4)]
+    bests = [float(e.max()) for e in evals]
+    assert result["seed_bests"] == pytest.approx(bests)
+    assert result["value"] == pytest.approx(np.mean(bests)) and bests[0] != bests[1]
+    assert json.loads((trial / "s4" / "meta.json").read_text())["seed"] == 4
+    rows = (tmp_path / "trials.csv").read_text().splitlines()
+    assert rows[0].startswith("trial,state,value,seed_bests,") and len(rows) == 2
+    # the pruner saw both seeds' evaluations, the second's after the first's
+    study = optuna.load_study(study_name="ppo-procedural", storage=f"sqlite:///{tmp_path / 'study.db'}")
+    steps = study.trials[0].intermediate_values
+    assert list(steps) == list(range(1, len(evals[0]) + len(evals[1]) + 1))
+    assert [steps[k] for k in sorted(steps)] == pytest.approx([*evals[0], *evals[1]])
+    with pytest.raises(ValueError, match="scores 2 seed\\(s\\) a trial; seeds 1 would mix them"):
+        tune("ppo", tmp_path, trials=1, seeds=1, **kwargs)
+    with pytest.raises(ValueError, match="seeds: must"):
+        tune("ppo", tmp_path / "other", seeds=0)
