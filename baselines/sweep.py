@@ -251,12 +251,17 @@ def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) ->
         "env",
         "device",
     }
+    known.add("normalize_reward")  # baselines.train's VecNormalize of the rewards
     if algo != "ppo":
         known.add("action_noise_std")  # baselines.train's exploration noise for SAC and TD3
     _known(sb3, known, f"{where}.sb3")
     for key, value in sb3.items():
         if isinstance(value, float) and not math.isfinite(value):
             raise ValueError(f"{where}.sb3.{key}: must be finite, got {value!r}")
+    if "normalize_reward" in sb3:
+        from baselines.train import check_normalize_reward
+
+        check_normalize_reward(sb3["normalize_reward"], f"{where}.sb3.normalize_reward")
     if "action_noise_std" in sb3:
         from baselines.train import noise_std_start
 

@@ -108,8 +108,10 @@ def train(
     evaluation (its ``parent`` the EvalCallback; returning False stops the training).
     ``overrides["action_noise_std"]`` (SAC, TD3): Gaussian exploration noise of that
     standard deviation on each action (SB3's ``NormalActionNoise``); ``"lin_X"``: X decayed
-    linearly to 0 over the run. ``optimum``: solve the
-    training road's OCP for the learning curve's line (and ``meta.json``).
+    linearly to 0 over the run. ``overrides["normalize_reward"]``: False trains on the raw
+    rewards (seconds) instead of the defaults' VecNormalize-scaled ones (every algorithm's
+    default: True). ``optimum``: solve the training road's OCP for the learning curve's
+    line (and ``meta.json``).
 
     Nothing is lost: the run is trained in a fresh folder beside ``out`` and moved into
     place only once its model is saved; an earlier run in ``out`` stays whole until then
@@ -123,6 +125,8 @@ def train(
     schedules = {k: schedule(kwargs[k], k) for k in ("learning_rate", "clip_range") if k in kwargs}
     n = int(n_envs or spec["n_envs"])
     noise_std = kwargs.pop("action_noise_std", None)
+    normalize = kwargs.pop("normalize_reward", spec["normalize_reward"])
+    check_normalize_reward(normalize)
     if timesteps < 1:
         raise ValueError(f"train: timesteps must be >= 1, got {timesteps}")
     noise = _action_noise(algo, noise_std, draws=max(1, timesteps // n))  # a draw per rider per step
@@ -148,7 +152,7 @@ def train(
     vec = None
     try:  # from here on, any exit removes the temporary folder
         vec = make_vec_env(n, seed=seed, **env_kwargs)
-        if spec["normalize_reward"]:
+        if normalize:
             vec = VecNormalize(vec, norm_obs=False, norm_reward=True, gamma=kwargs["gamma"])
         if algo == "ppo":  # a rollout of n_steps per rider; keep the batch a divisor of it
             kwargs["batch_size"] = min(kwargs["batch_size"], kwargs["n_steps"] * n)
@@ -179,7 +183,7 @@ def train(
                    {"road": eval_road, "procedural": False, "road_pool": ()}),
             }  # fmt: skip
             eval_vec = make_vec_env(1, seed=10_000 + seed, **held_out)
-            if spec["normalize_reward"]:
+            if normalize:
                 eval_vec = VecNormalize(eval_vec, norm_obs=False, norm_reward=False, training=False)
             callbacks.append(
                 EvalCallback(
@@ -202,6 +206,7 @@ def train(
             "hyperparams_version": VERSION,
             "sb3_kwargs": {k: v for k, v in kwargs.items() if k != "policy_kwargs"}
             | ({} if noise_std is None else {"action_noise_std": noise_std})
+            | {"normalize_reward": normalize}
             | {
                 "policy_kwargs": {
                     k: list(v) if isinstance(v, tuple) else v for k, v in kwargs["policy_kwargs"].items()
@@ -252,6 +257,12 @@ def _action_noise(algo: str, std: Any, draws: int) -> dict[str, Any]:
     if isinstance(std, str):
         return {"action_noise": DecayingNormalNoise(start, draws)}
     return {"action_noise": NormalActionNoise(np.zeros(2), np.full(2, float(start)))}
+
+
+def check_normalize_reward(value: Any, name: str = "train: normalize_reward") -> None:
+    """A ``ValueError`` naming ``name`` unless ``value`` is True or False."""
+    if not isinstance(value, bool):
+        raise ValueError(f"{name}: must be true or false, got {value!r}")
 
 
 def noise_std_start(std: Any, name: str = "train: action_noise_std") -> float:
@@ -406,6 +417,7 @@ def _model_from_meta(meta: dict[str, Any]):
         if k in kwargs:
             kwargs[k] = schedule(kwargs[k], k)
     kwargs.pop("action_noise_std", None)  # exploration: not needed to act
+    kwargs.pop("normalize_reward", None)  # the training env's wrapper: not needed to act
     if "buffer_size" in kwargs:  # off-policy: no replay buffer is needed to act
         kwargs["buffer_size"] = 1
     algo = _algo_class(meta["algo"])

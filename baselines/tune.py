@@ -1,6 +1,7 @@
 """Hyperparameter search for PPO, SAC and TD3 with Optuna, in the RL Zoo's manner: a TPE
 sampler, a median pruner fed by the held-out evaluations during training (a trial whose
-evaluations trail the median of earlier trials at the same step is stopped), a budget in
+evaluations trail the median of earlier trials at the same step is stopped, once a third
+of its evaluations are in: :func:`median_pruner`), a budget in
 trials and wall time, and the study in SQLite (``OUT/study.db``) so that a search can be
 resumed or run by several processes at once (each with its own ``seed``: the sampler's
 seed, and the first training seed). Trained on the benchmark's train split only.
@@ -101,6 +102,18 @@ def _pruning_callback(trial, first_step: int = 0):
     return Report()
 
 
+def median_pruner(startup_trials: int, evaluations: int):
+    """Optuna's median pruner, idle in the first ``startup_trials`` trials and, in each
+    trial, over the first third of a seed's ``evaluations`` (at least the first one), the
+    RL Zoo's warm-up: an evaluation before a setting's ``learning_starts`` (10 k steps in
+    TD3's space, two evaluations of 5 k) rates the untrained actor, not the setting.
+    (Optuna prunes from step ``n_warmup_steps`` on; the reports count from 1.)"""
+    import optuna
+
+    warmup = max(2, evaluations // 3 + 1)
+    return optuna.pruners.MedianPruner(n_startup_trials=startup_trials, n_warmup_steps=warmup)
+
+
 def tune(
     algo: str,
     out: str | Path,
@@ -182,7 +195,7 @@ def tune(
         load_if_exists=True,
         direction="maximize",
         sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=startup_trials),
-        pruner=optuna.pruners.MedianPruner(n_startup_trials=startup_trials, n_warmup_steps=2),
+        pruner=median_pruner(startup_trials, timesteps // eval_steps),
     )
     stored = study.user_attrs.get("seeds", 1 if study.trials else None)  # (a study before seeds: one)
     if stored is not None and stored != seeds:

@@ -73,6 +73,10 @@ def _file(tmp_path: Path, text: str) -> Path:
             TD3_ROW + 'sb3 = { action_noise_std = "lin_3" }',
             "rows.td3.sb3.action_noise_std: must lie in",
         ),
+        (
+            TD3_ROW + "sb3 = { normalize_reward = 1 }",
+            "rows.td3.sb3.normalize_reward: must be true or false, got 1",
+        ),
     ],
 )
 def test_a_bad_sweep_file_is_refused_by_field_and_value(tmp_path, change, message) -> None:
@@ -226,6 +230,29 @@ def test_td3_exploration_noise_is_recorded_and_its_model_loads(tmp_path, std) ->
         train("redebus", "ppo", 300, 0, tmp_path / "ppo", eval_road=None, overrides={"action_noise_std": 0.1})
 
 
+def test_normalize_reward_false_leaves_the_env_unwrapped_plumbing(tmp_path, monkeypatch) -> None:
+    """Plumbing: ``normalize_reward`` reaches the VecNormalize choice and the run's meta."""
+    import stable_baselines3.common.vec_env as sb3_vec
+
+    made: list[bool] = []
+
+    class Recording(sb3_vec.VecNormalize):
+        def __init__(self, venv, **kwargs) -> None:
+            made.append(kwargs.get("norm_reward", True))
+            super().__init__(venv, **kwargs)
+
+    monkeypatch.setattr(sb3_vec, "VecNormalize", Recording)
+    for normalize in (False, True):
+        run = train("redebus", "td3", 200, 0, tmp_path / f"td3-{normalize}", eval_road=None, n_envs=2,
+                    progress_bar=False, overrides={"learning_starts": 100, "normalize_reward": normalize},
+                    optimum=False)  # fmt: skip
+        assert json.loads((run / "meta.json").read_text())["sb3_kwargs"]["normalize_reward"] is normalize
+        load_agent(run)
+    assert made == [True]  # the training env of the second run only (no evaluation env here)
+    with pytest.raises(ValueError, match="normalize_reward: must be true or false, got 'no'"):
+        train("redebus", "td3", 200, 0, tmp_path / "x", eval_road=None, overrides={"normalize_reward": "no"})
+
+
 def test_sac_leaves_the_sb3_arguments_it_was_given_as_they_were(tmp_path) -> None:
     """SB3's SAC adds ``use_sde`` to ``policy_kwargs`` in place: a sweep's record of the
     arguments would then differ from its file, and the sweep would refuse its own runs."""
@@ -247,6 +274,35 @@ class _Trial:
 
     def should_prune(self) -> bool:
         return len(self.reports) >= 2
+
+
+def test_the_pruner_waits_a_third_of_a_seeds_evaluations() -> None:
+    """A trial that trails every earlier one from its first evaluation (an untrained actor
+    before its learning starts) is pruned only after the first third of a seed's
+    evaluations (20 a seed: after the 6th), and at once past it; in a short trial (4) from
+    the 2nd."""
+    import optuna
+
+    from baselines.tune import median_pruner
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+    def pruned_at(evaluations: int) -> int | None:
+        study = optuna.create_study(direction="maximize", pruner=median_pruner(2, evaluations))
+        for _ in range(2):  # two earlier trials: -120 s at every evaluation
+            trial = study.ask()
+            for step in range(1, evaluations + 1):
+                trial.report(-120.0, step)
+            study.tell(trial, -120.0)
+        trial = study.ask()
+        for step in range(1, evaluations + 1):
+            trial.report(-900.0, step)  # a crash at every evaluation
+            if trial.should_prune():
+                return step
+        return None
+
+    assert pruned_at(20) == 7
+    assert pruned_at(4) == 2
 
 
 def test_a_pruned_trial_stops_training_at_the_evaluation_that_pruned_it(tmp_path) -> None:

@@ -1,0 +1,136 @@
+"""What an off-policy run's critic believes along its own ride: for each checkpoint of a
+SAC or TD3 run, the deterministic ride from the start of the run's evaluation road, the
+discounted return still to come at every step (G_t = Σ γ^k r_{t+k}, the env's rewards in
+seconds, no bootstrap at a termination) and the critics' value of the action taken there
+(min over the critics, Q(s_t, a_t), as the algorithms' targets take it).
+
+A critic that has learnt the time still to go rises with G along the ride (G climbs to 0
+at the finish): the printed correlation of Q with G is near +1. Its units are the rewards'
+(seconds with ``normalize_reward = false``; divided by VecNormalize's running return
+scale otherwise, a scale the run does not store, hence the correlation, which needs none).
+SAC's soft Q also holds the entropy bonus still to come; TD3's holds none. Positive values
+are overestimation for TD3 (every reward is negative).
+
+    python benchmarks/bench_critic_bias.py runs/sweep-offpolicy-l218/td3-tuned/s0 \
+        runs/sweep-offpolicy-l218/td3-tuned-raw/s0
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def ride_values(model, env, gamma: float) -> dict:
+    """One deterministic ride of ``model`` on ``env`` from its start: the critics' value of
+    each step's action against the discounted return that followed it."""
+    import torch
+
+    obs, _ = env.reset(seed=0)
+    observations, actions, rewards = [], [], []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        action, _ = model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)
+        observations.append(np.asarray(obs, dtype=np.float32))
+        actions.append(
+            np.asarray(action, dtype=np.float32)
+        )  # the action space is Box(-1, 1): SB3's own scale
+        obs, reward, terminated, truncated, info = env.step(action)
+        rewards.append(reward)
+    returns = np.zeros(len(rewards))
+    to_come = 0.0 if terminated else float("nan")  # a truncated ride's tail is unknown
+    for t in range(len(rewards) - 1, -1, -1):
+        to_come = rewards[t] + gamma * to_come
+        returns[t] = to_come
+    with torch.no_grad():
+        q = torch.cat(
+            model.critic(torch.as_tensor(np.array(observations)), torch.as_tensor(np.array(actions))), 1
+        )
+    q_min = q.min(dim=1).values.numpy()
+    return {"time_s": float(info["t_s"]), "finished": bool(info["finished"]), "steps": len(rewards),
+            "q0": float(q_min[0]), "g0": float(returns[0]),
+            "corr": float(np.corrcoef(q_min, returns)[0, 1]) if np.isfinite(returns).all() else float("nan"),
+            "q_min": float(q_min.min()), "q_max": float(q_min.max())}  # fmt: skip
+
+
+def return_scale(model, env_kwargs: dict, gamma: float, vector_steps: int) -> dict:
+    """VecNormalize's return scale (the running std of the discounted return that divides
+    the rewards) as ``model``'s stochastic policy builds it from random starts, 4 riders,
+    and a step's reward divided by it (a run does not store its own scale)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from baselines.vec_env import make_vec_env
+
+    vec = VecNormalize(make_vec_env(4, seed=0, **{**env_kwargs, "random_start": True}),
+                       norm_obs=False, norm_reward=True, gamma=gamma)  # fmt: skip
+    obs, steps = vec.reset(), []
+    for _ in range(vector_steps):
+        action, _ = model.predict(obs, deterministic=False)
+        obs, _, _, _ = vec.step(action)
+        raw = vec.get_original_reward()
+        steps.extend(raw[raw > -5.0])  # a riding step's −Δt, not a crash's lump
+    scale = float(np.sqrt(vec.ret_rms.var + vec.epsilon))
+    return {"scale_s": scale, "step_reward": float(np.mean(steps)) / scale}
+
+
+def checkpoints(run: Path) -> list[tuple[int, Path]]:
+    found = [(int(m.group(1)), p) for p in run.glob("checkpoints/model_*_steps.zip")
+             if (m := re.fullmatch(r"model_(\d+)_steps\.zip", p.name))]  # fmt: skip
+    return sorted(found)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", type=Path, nargs="+", help="SAC or TD3 run folders (with checkpoints/)")
+    p.add_argument("--scale-steps", type=int, default=4000, help="vector steps to measure the return scale")
+    args = p.parse_args(argv)
+    import torch
+
+    from baselines.train import env_kwargs_from_json, load_agent
+    from descent_env.env import DescentEnv
+
+    if args.scale_steps < 1:
+        print(f"--scale-steps: at least 1, got {args.scale_steps}", file=sys.stderr)
+        return 2
+    torch.set_num_threads(1)
+    for run in args.runs:
+        found = checkpoints(run)
+        if not found:
+            print(f"{run}: no checkpoints/model_*_steps.zip", file=sys.stderr)
+            return 2
+        agent = load_agent(found[0][1])
+        if agent.meta["algo"] not in ("sac", "td3"):
+            print(f"{run}: a {agent.meta['algo']} run has no Q critic", file=sys.stderr)
+            return 2
+        gamma = float(agent.meta["sb3_kwargs"].get("gamma", 0.99))
+        normalized = agent.meta["sb3_kwargs"].get("normalize_reward", True)
+        env_kwargs = env_kwargs_from_json(agent.meta["env_kwargs"])
+        road = agent.meta.get("eval_road")
+        if road in (None, "procedural"):  # a run evaluated on random roads: its training road
+            road = env_kwargs["road"]
+        # the run's evaluation task, as its EvalCallback rode it (baselines.train)
+        env = DescentEnv(
+            **{**env_kwargs, "road": road, "random_start": False, "procedural": False, "road_pool": ()}
+        )
+        units = "VecNormalize-scaled" if normalized else "in s"
+        print(f"{run} ({agent.meta['algo']}, γ {gamma}, rewards {units})")
+        print("   steps   ride s  finished  Q(s0,a0)   G0 (s)   min Q   max Q   corr(Q, G)")
+        for steps, path in found:
+            model = load_agent(path).model
+            r = ride_values(model, env, gamma)
+            print(f"{steps:8d} {r['time_s']:8.2f}  {str(r['finished']):8s} {r['q0']:9.2f} {r['g0']:8.2f} "
+                  f"{r['q_min']:7.2f} {r['q_max']:7.2f}   {r['corr']:+.2f}", flush=True)  # fmt: skip
+        if normalized:
+            scaled = return_scale(model, env_kwargs, gamma, args.scale_steps)
+            print(f"VecNormalize's return scale under the last checkpoint's policy: {scaled['scale_s']:.1f} "
+                  f"s; a riding step's reward in the critic's units {scaled['step_reward']:.4f} (a crash's: "
+                  "clipped at -10)")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
