@@ -11,8 +11,8 @@ scale otherwise, a scale the run does not store, hence the correlation, which ne
 SAC's soft Q also holds the entropy bonus still to come; TD3's holds none. Positive values
 are overestimation for TD3 (every reward is negative).
 
-    python benchmarks/bench_critic_bias.py runs/sweep-offpolicy-l218/td3-tuned/s0 \
-        runs/sweep-offpolicy-l218/td3-tuned-raw/s0
+    python benchmarks/bench_critic_bias.py runs/sweep-offpolicy-l218/sac-tuned-300k/s1 \
+        runs/sweep-offpolicy-l218/td3-tuned/s0
 """
 
 from __future__ import annotations
@@ -36,9 +36,8 @@ def ride_values(model, env, gamma: float) -> dict:
     while not (terminated or truncated):
         action, _ = model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)
         observations.append(np.asarray(obs, dtype=np.float32))
-        actions.append(
-            np.asarray(action, dtype=np.float32)
-        )  # the action space is Box(-1, 1): SB3's own scale
+        # the action space is Box(-1, 1): the critics' own scale, no rescaling
+        actions.append(np.asarray(action, dtype=np.float32))
         obs, reward, terminated, truncated, info = env.step(action)
         rewards.append(reward)
     returns = np.zeros(len(rewards))
@@ -51,7 +50,7 @@ def ride_values(model, env, gamma: float) -> dict:
             model.critic(torch.as_tensor(np.array(observations)), torch.as_tensor(np.array(actions))), 1
         )
     q_min = q.min(dim=1).values.numpy()
-    return {"time_s": float(info["t_s"]), "finished": bool(info["finished"]), "steps": len(rewards),
+    return {"time_s": float(info["t_s"]), "finished": bool(info["finished"]),
             "q0": float(q_min[0]), "g0": float(returns[0]),
             "corr": float(np.corrcoef(q_min, returns)[0, 1]) if np.isfinite(returns).all() else float("nan"),
             "q_min": float(q_min.min()), "q_max": float(q_min.max())}  # fmt: skip
@@ -74,7 +73,7 @@ def return_scale(model, env_kwargs: dict, gamma: float, vector_steps: int) -> di
         raw = vec.get_original_reward()
         steps.extend(raw[raw > -5.0])  # a riding step's −Δt, not a crash's lump
     scale = float(np.sqrt(vec.ret_rms.var + vec.epsilon))
-    return {"scale_s": scale, "step_reward": float(np.mean(steps)) / scale}
+    return {"scale_s": scale, "step_reward": float(np.mean(steps)) / scale, "clip": float(vec.clip_reward)}
 
 
 def checkpoints(run: Path) -> list[tuple[int, Path]]:
@@ -102,7 +101,11 @@ def main(argv: list[str] | None = None) -> int:
         if not found:
             print(f"{run}: no checkpoints/model_*_steps.zip", file=sys.stderr)
             return 2
-        agent = load_agent(found[0][1])
+        try:
+            agent = load_agent(found[0][1])
+        except (OSError, ValueError) as e:  # a missing or malformed meta.json, a zip that is not a model
+            print(f"{run}: {e}", file=sys.stderr)
+            return 2
         if agent.meta["algo"] not in ("sac", "td3"):
             print(f"{run}: a {agent.meta['algo']} run has no Q critic", file=sys.stderr)
             return 2
@@ -128,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
             scaled = return_scale(model, env_kwargs, gamma, args.scale_steps)
             print(f"VecNormalize's return scale under the last checkpoint's policy: {scaled['scale_s']:.1f} "
                   f"s; a riding step's reward in the critic's units {scaled['step_reward']:.4f} (a crash's: "
-                  "clipped at -10)")  # fmt: skip
+                  f"clipped at -{scaled['clip']:g})")  # fmt: skip
     return 0
 
 

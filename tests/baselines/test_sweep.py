@@ -242,13 +242,14 @@ def test_normalize_reward_false_leaves_the_env_unwrapped_plumbing(tmp_path, monk
             super().__init__(venv, **kwargs)
 
     monkeypatch.setattr(sb3_vec, "VecNormalize", Recording)
-    for normalize in (False, True):
+    for normalize, wrapped in ((False, []), (True, [True])):  # no evaluation env here: the training env's
+        made.clear()
         run = train("redebus", "td3", 200, 0, tmp_path / f"td3-{normalize}", eval_road=None, n_envs=2,
                     progress_bar=False, overrides={"learning_starts": 100, "normalize_reward": normalize},
                     optimum=False)  # fmt: skip
+        assert made == wrapped
         assert json.loads((run / "meta.json").read_text())["sb3_kwargs"]["normalize_reward"] is normalize
         load_agent(run)
-    assert made == [True]  # the training env of the second run only (no evaluation env here)
     with pytest.raises(ValueError, match="normalize_reward: must be true or false, got 'no'"):
         train("redebus", "td3", 200, 0, tmp_path / "x", eval_road=None, overrides={"normalize_reward": "no"})
 
