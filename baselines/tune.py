@@ -203,8 +203,24 @@ def tune(
             f"tune: {out / 'study.db'} scores {stored} seed(s) a trial; seeds {seeds} would mix them"
         )
     study.set_user_attr("seeds", seeds)
-    study.optimize(objective, n_trials=trials, timeout=timeout_s, catch=(ValueError, RuntimeError))
+
+    def stoppable(trial) -> float:
+        try:
+            return objective(trial)
+        except (SystemExit, KeyboardInterrupt) as e:  # SIGTERM (the CLI's SystemExit), Ctrl-C
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)  # (Optuna leaves a SystemExit's
+            raise _Stopped(e) from None  # trial RUNNING, and logs a Ctrl-C's with its traceback)
+
+    try:
+        study.optimize(stoppable, n_trials=trials, timeout=timeout_s, catch=(ValueError, RuntimeError))
+    except _Stopped as stop:
+        write_results(study, algo, road, out)  # the stopped trial listed as failed
+        raise stop.args[0] from None
     return write_results(study, algo, road, out)
+
+
+class _Stopped(BaseException):
+    """A trial stopped by SIGTERM or Ctrl-C (the exception it carries), past Optuna's handlers."""
 
 
 def write_results(study, algo: str, road: str, out: Path) -> dict[str, Any]:

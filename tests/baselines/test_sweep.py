@@ -373,3 +373,28 @@ def test_a_search_over_two_seeds_scores_the_mean_of_their_best_evaluations(tmp_p
         tune("ppo", tmp_path, trials=1, seeds=1, **kwargs)
     with pytest.raises(ValueError, match="seeds: must"):
         tune("ppo", tmp_path / "other", seeds=0)
+
+
+@pytest.mark.parametrize("stop", [SystemExit(143), KeyboardInterrupt()], ids=["sigterm", "ctrl-c"])
+def test_a_search_stopped_in_a_trial_marks_it_failed_not_running(tmp_path, monkeypatch, stop) -> None:
+    """SIGTERM reaches a trial as the CLI's SystemExit, which Optuna does not catch: the
+    trial would stay RUNNING in the study for good (a sampler's pending trial, and no
+    state to resume from). Stopped either way, the search ends with the same exception
+    (the exit status 143, or 130 for Ctrl-C), the trial FAIL in the study and in
+    trials.csv."""
+    optuna = pytest.importorskip("optuna")
+    import baselines.train
+    from baselines.tune import tune
+
+    def stopped(*args, **kwargs):
+        raise stop
+
+    monkeypatch.setattr(baselines.train, "train", stopped)
+    with pytest.raises(type(stop)) as raised:
+        tune("ppo", tmp_path, trials=2, timesteps=256, eval_steps=128, n_envs=2, road="procedural")
+    if isinstance(stop, SystemExit):
+        assert raised.value.code == 143
+    study = optuna.load_study(study_name="ppo-procedural", storage=f"sqlite:///{tmp_path / 'study.db'}")
+    assert [t.state.name for t in study.trials] == ["FAIL"]
+    rows = (tmp_path / "trials.csv").read_text().splitlines()
+    assert len(rows) == 2 and rows[1].startswith("0,FAIL,")
