@@ -378,8 +378,8 @@ def test_a_search_over_two_seeds_scores_the_mean_of_their_best_evaluations(tmp_p
 @pytest.mark.parametrize("stop", [SystemExit(143), KeyboardInterrupt()], ids=["sigterm", "ctrl-c"])
 def test_a_search_stopped_in_a_trial_marks_it_failed_not_running(tmp_path, monkeypatch, stop) -> None:
     """SIGTERM reaches a trial as the CLI's SystemExit, which Optuna does not catch: the
-    trial would stay RUNNING in the study for good (a sampler's pending trial, and no
-    state to resume from). Stopped either way, the search ends with the same exception
+    trial would stay RUNNING in the study for good (a trial still under way, to the
+    sampler and to trials.csv). Stopped either way, the search ends with the same exception
     (the exit status 143, or 130 for Ctrl-C), the trial FAIL in the study and in
     trials.csv."""
     optuna = pytest.importorskip("optuna")
