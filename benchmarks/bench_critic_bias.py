@@ -18,7 +18,6 @@ are overestimation for TD3 (every reward is negative).
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
 
@@ -60,10 +59,12 @@ def return_scale(model, env_kwargs: dict, gamma: float, vector_steps: int) -> di
     """VecNormalize's return scale (the running std of the discounted return that divides
     the rewards) as ``model``'s stochastic policy builds it from random starts, 4 riders,
     and a step's reward divided by it (a run does not store its own scale)."""
+    from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
     from baselines.vec_env import make_vec_env
 
+    set_random_seed(0)  # the policy's sampled actions: the same scale from one call to the next
     vec = VecNormalize(make_vec_env(4, seed=0, **{**env_kwargs, "random_start": True}),
                        norm_obs=False, norm_reward=True, gamma=gamma)  # fmt: skip
     obs, steps = vec.reset(), []
@@ -76,12 +77,6 @@ def return_scale(model, env_kwargs: dict, gamma: float, vector_steps: int) -> di
     return {"scale_s": scale, "step_reward": float(np.mean(steps)) / scale, "clip": float(vec.clip_reward)}
 
 
-def checkpoints(run: Path) -> list[tuple[int, Path]]:
-    found = [(int(m.group(1)), p) for p in run.glob("checkpoints/model_*_steps.zip")
-             if (m := re.fullmatch(r"model_(\d+)_steps\.zip", p.name))]  # fmt: skip
-    return sorted(found)
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("runs", type=Path, nargs="+", help="SAC or TD3 run folders (with checkpoints/)")
@@ -89,6 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     import torch
 
+    from baselines.select import run_models
     from baselines.train import env_kwargs_from_json, load_agent
     from descent_env.env import DescentEnv
 
@@ -97,14 +93,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     torch.set_num_threads(1)
     for run in args.runs:
-        found = checkpoints(run)
-        if not found:
-            print(f"{run}: no checkpoints/model_*_steps.zip", file=sys.stderr)
-            return 2
-        try:
+        try:  # the checkpoints, not the final model.zip (the last checkpoint's twin)
+            found = [(steps, path) for steps, path in run_models(run) if path.parent.name == "checkpoints"]
+            if not found:
+                raise FileNotFoundError(f"{run}: no checkpoints/model_*_steps.zip")
             agent = load_agent(found[0][1])
         except (OSError, ValueError) as e:  # a missing or malformed meta.json, a zip that is not a model
-            print(f"{run}: {e}", file=sys.stderr)
+            print(e, file=sys.stderr)  # (each names the file)
             return 2
         if agent.meta["algo"] not in ("sac", "td3"):
             print(f"{run}: a {agent.meta['algo']} run has no Q critic", file=sys.stderr)
@@ -122,8 +117,8 @@ def main(argv: list[str] | None = None) -> int:
         units = "VecNormalize-scaled" if normalized else "in s"
         print(f"{run} ({agent.meta['algo']}, γ {gamma}, rewards {units})")
         print("   steps   ride s  finished  Q(s0,a0)   G0 (s)   min Q   max Q   corr(Q, G)")
-        for steps, path in found:
-            model = load_agent(path).model
+        for i, (steps, path) in enumerate(found):
+            model = (agent if i == 0 else load_agent(path)).model
             r = ride_values(model, env, gamma)
             print(f"{steps:8d} {r['time_s']:8.2f}  {str(r['finished']):8s} {r['q0']:9.2f} {r['g0']:8.2f} "
                   f"{r['q_min']:7.2f} {r['q_max']:7.2f}   {r['corr']:+.2f}", flush=True)  # fmt: skip
