@@ -37,10 +37,8 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import inspect
 import io
 import json
-import math
 import os
 import re
 import sys
@@ -53,9 +51,10 @@ from typing import Any
 import numpy as np
 
 from baselines.hyperparams import ALGOS
+from baselines.sb3_args import check_sb3_kwargs
 from descent_env.bench.suite import DEFAULT_SUITE, SPLITS, TEST, TRAIN, tasks
 from descent_env.cli import package_version
-from descent_env.errors import check_number
+from descent_env.errors import check_known_fields, check_number
 from descent_env.files import write_atomic
 
 RUN_RECORD = "sweep_run.json"
@@ -155,7 +154,7 @@ def load_sweep(path: str | Path) -> Sweep:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"{path}: not a TOML file ({e})") from None
     where = str(path)
-    _known(raw, _SWEEP_KEYS, where)
+    check_known_fields(raw, _SWEEP_KEYS, where)
     suite = raw.get("suite", DEFAULT_SUITE)
     try:
         all_tasks = tasks(suite)
@@ -201,12 +200,6 @@ def load_sweep(path: str | Path) -> Sweep:
     )
 
 
-def _known(table: dict, keys: set[str], where: str) -> None:
-    unknown = sorted(set(table) - keys)
-    if unknown:
-        raise ValueError(f"{where}: unknown field(s) {unknown}; the fields are {', '.join(sorted(keys))}")
-
-
 def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) -> Row:
     from descent_env.env import EnvConfig
 
@@ -214,7 +207,7 @@ def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) ->
         raise ValueError(f"{where}: a row's name is a folder name (letters, digits, _ . -), got {name!r}")
     if not isinstance(spec, dict):
         raise ValueError(f"{where}: must be a table, got {spec!r}")
-    _known(spec, _ROW_KEYS, where)
+    check_known_fields(spec, _ROW_KEYS, where)
     algo = spec.get("algo")
     if algo not in ALGOS:
         raise ValueError(f"{where}.algo: {algo!r} is none of {', '.join(sorted(ALGOS))}")
@@ -232,7 +225,7 @@ def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) ->
     if not isinstance(env, dict):
         raise ValueError(f"{where}.env: must be a table of EnvConfig fields, got {env!r}")
     fields = {f.name for f in dataclasses.fields(EnvConfig)} - _TASK_FIELDS
-    _known(env, fields, f"{where}.env")
+    check_known_fields(env, fields, f"{where}.env")
     for pooled in env.get("road_pool", []) if isinstance(env.get("road_pool", []), list) else []:
         if pooled not in train_roads - {"procedural"}:
             raise ValueError(f"{where}.env.road_pool: {pooled!r} is not a train road of {suite}")
@@ -241,31 +234,7 @@ def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) ->
     except (TypeError, ValueError) as e:
         raise ValueError(f"{where}.env: {e}") from None
     sb3 = spec.get("sb3", {})
-    if not isinstance(sb3, dict):
-        raise ValueError(f"{where}.sb3: must be a table of {algo} arguments, got {sb3!r}")
-    from baselines.train import _algo_class
-
-    known = set(inspect.signature(_algo_class(algo).__init__).parameters) - {
-        "self",
-        "policy",
-        "env",
-        "device",
-    }
-    known.add("normalize_reward")  # baselines.train's VecNormalize of the rewards
-    if algo != "ppo":
-        known.add("action_noise_std")  # baselines.train's exploration noise for SAC and TD3
-    _known(sb3, known, f"{where}.sb3")
-    for key, value in sb3.items():
-        if isinstance(value, float) and not math.isfinite(value):
-            raise ValueError(f"{where}.sb3.{key}: must be finite, got {value!r}")
-    if "normalize_reward" in sb3:
-        from baselines.train import check_normalize_reward
-
-        check_normalize_reward(sb3["normalize_reward"], f"{where}.sb3.normalize_reward")
-    if "action_noise_std" in sb3:
-        from baselines.train import noise_std_start
-
-        noise_std_start(sb3["action_noise_std"], f"{where}.sb3.action_noise_std")
+    check_sb3_kwargs(algo, sb3, f"{where}.sb3")
     eval_road = spec.get("eval_road", "l218-like")
     if eval_road not in train_roads:
         raise ValueError(f"{where}.eval_road: {eval_road!r} is not a train task of {suite}")

@@ -12,9 +12,7 @@ road's returns over training),
 from __future__ import annotations
 
 import copy
-import inspect
 import json
-import math
 import shutil
 import tempfile
 import time
@@ -26,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from baselines.hyperparams import VERSION, algo_defaults
+from baselines.sb3_args import check_sb3_kwargs, linear_start, noise_std_start
 from baselines.vec_env import make_vec_env
 from descent_env.files import replace_folder, write_atomic
 from descent_env.physics.params import RiderBike
@@ -64,20 +63,7 @@ def schedule(value: Any, name: str = "value") -> Any:
         return value
     from stable_baselines3.common.utils import LinearSchedule
 
-    return LinearSchedule(_linear_start(value, name), 0.0, 1.0)
-
-
-def _linear_start(value: str, name: str) -> float:
-    """X of ``"lin_X"`` (a finite number); a ``ValueError`` naming ``name`` otherwise."""
-    try:
-        if not value.startswith("lin_"):
-            raise ValueError
-        start = float(value[4:])
-        if not math.isfinite(start):
-            raise ValueError
-    except ValueError:
-        raise ValueError(f"{name} {value!r}: give a number or 'lin_<start>' (linear to 0)") from None
-    return start
+    return LinearSchedule(linear_start(value, name), 0.0, 1.0)
 
 
 def train(
@@ -121,15 +107,15 @@ def train(
     from stable_baselines3.common.vec_env import VecNormalize
 
     spec = algo_defaults(algo)
+    check_sb3_kwargs(algo, overrides or {}, "train: sb3")
     kwargs = {**spec["kwargs"], **(overrides or {})}
     schedules = {k: schedule(kwargs[k], k) for k in ("learning_rate", "clip_range") if k in kwargs}
     n = int(n_envs or spec["n_envs"])
     noise_std = kwargs.pop("action_noise_std", None)
     normalize = kwargs.pop("normalize_reward", spec["normalize_reward"])
-    check_normalize_reward(normalize)
     if timesteps < 1:
         raise ValueError(f"train: timesteps must be >= 1, got {timesteps}")
-    noise = _action_noise(algo, noise_std, draws=max(1, timesteps // n))  # a draw per rider per step
+    noise = _action_noise(noise_std, draws=max(1, timesteps // n))  # a draw per rider per step
     for name, steps in (
         ("eval_freq_steps", eval_freq_steps),
         ("checkpoint_freq_steps", checkpoint_freq_steps),
@@ -242,13 +228,11 @@ def train(
     return final
 
 
-def _action_noise(algo: str, std: Any, draws: int) -> dict[str, Any]:
+def _action_noise(std: Any, draws: int) -> dict[str, Any]:
     """SB3's ``action_noise`` argument for a noise standard deviation (none for None); for
     ``"lin_X"``, X decayed linearly to 0 over each rider's ``draws`` draws."""
     if std is None:
         return {}
-    if algo == "ppo":
-        raise ValueError("train: action_noise_std is for SAC and TD3 (PPO's noise is its policy's)")
     from stable_baselines3.common.noise import NormalActionNoise
 
     from baselines.noise import DecayingNormalNoise
@@ -257,22 +241,6 @@ def _action_noise(algo: str, std: Any, draws: int) -> dict[str, Any]:
     if isinstance(std, str):
         return {"action_noise": DecayingNormalNoise(start, draws)}
     return {"action_noise": NormalActionNoise(np.zeros(2), np.full(2, float(start)))}
-
-
-def check_normalize_reward(value: Any, name: str = "train: normalize_reward") -> None:
-    """A ``ValueError`` naming ``name`` unless ``value`` is True or False."""
-    if not isinstance(value, bool):
-        raise ValueError(f"{name}: must be true or false, got {value!r}")
-
-
-def noise_std_start(std: Any, name: str = "train: action_noise_std") -> float:
-    """The exploration noise's standard deviation at the start (a number or ``"lin_X"``),
-    checked: a ``ValueError`` that names ``name`` and the value."""
-    from descent_env.errors import check_number
-
-    start = _linear_start(std, name) if isinstance(std, str) else std
-    check_number(name, start, 0.0, 2.0, low_open=True)
-    return float(start)
 
 
 def _optimum_s(env_kwargs: dict[str, Any]) -> float | None:
@@ -381,15 +349,7 @@ def _checked_meta(meta: dict[str, Any], where: Path) -> dict[str, Any]:
     for key in ("sb3_kwargs", "env_kwargs"):
         if not isinstance(meta.get(key), dict):
             raise ValueError(f"{where}: {key} must be an object, got {type(meta.get(key)).__name__}")
-    policy = meta["sb3_kwargs"].get("policy_kwargs", {})
-    if not isinstance(policy, dict):  # (plain JSON values only: nothing a string can make run)
-        raise ValueError(f"{where}: policy_kwargs must be an object, got {policy!r}")
-    refused = sorted({"device", "env", "policy", "_init_setup_model"} & set(meta["sb3_kwargs"]))
-    # (a class or a function is no JSON value: a name standing for one would be ours to trust)
-    classes = {"activation_fn", "features_extractor_class", "optimizer_class", "features_extractor_kwargs"}
-    refused += sorted(f"policy_kwargs.{k}" for k in classes & set(policy))
-    if refused:
-        raise ValueError(f"{where}: sb3_kwargs may not set {refused}")
+    check_sb3_kwargs(meta["algo"], meta["sb3_kwargs"], f"{where}: sb3_kwargs")  # (plain JSON values only)
     return meta
 
 
@@ -421,10 +381,6 @@ def _model_from_meta(meta: dict[str, Any]):
     if "buffer_size" in kwargs:  # off-policy: no replay buffer is needed to act
         kwargs["buffer_size"] = 1
     algo = _algo_class(meta["algo"])
-    known = set(inspect.signature(algo.__init__).parameters)
-    unknown = set(kwargs) - known
-    if unknown:
-        raise ValueError(f"meta.json: sb3_kwargs {sorted(unknown)} are not arguments of {meta['algo']}")
     with warnings.catch_warnings():  # PPO's batch against n_steps × 1 placeholder env: no rollouts here
         warnings.filterwarnings("ignore", "You have specified a mini-batch size", UserWarning)
         return algo(

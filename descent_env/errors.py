@@ -51,6 +51,14 @@ def check_number(
         raise ValueError(f"{where}: must lie in {'(' if low_open else '['}{low:g}, {high:g}], got {value!r}")
 
 
+def check_known_fields(table: dict, keys: set[str], where: str) -> None:
+    """Raise ``ValueError("<where>: unknown field(s) [...]; the fields are ...")`` unless
+    every key of ``table`` is one of ``keys``."""
+    unknown = sorted(set(table) - keys)
+    if unknown:
+        raise ValueError(f"{where}: unknown field(s) {unknown}; the fields are {', '.join(sorted(keys))}")
+
+
 def check_range_pair(where: str, value: object, low: float, high: float, *, optional: bool = True) -> None:
     """A (low, high) pair of finite numbers within [low, high], the first not above the second."""
     if value is None and optional:

@@ -76,8 +76,18 @@ def test_a_crafted_agent_zip_runs_nothing(run, tmp_path) -> None:
         (lambda m: [m], "not a run's meta.json"),
         (lambda m: m | {"hyperparams_version": 0}, "hyperparameter version 0"),
         (lambda m: m | {"observation_dim": 12}, "not plain tensors that fit the network"),
-        (lambda m: m | {"sb3_kwargs": {**m["sb3_kwargs"], "device": "cuda"}}, r"may not set \['device'\]"),
-        (lambda m: m | {"sb3_kwargs": {**m["sb3_kwargs"], "n_steps": "many"}}, "cannot build the model"),
+        (
+            lambda m: m | {"sb3_kwargs": {**m["sb3_kwargs"], "device": "cuda"}},
+            r"sb3_kwargs\.device: may not be set",
+        ),
+        (
+            lambda m: m | {"sb3_kwargs": {**m["sb3_kwargs"], "n_steps": "many"}},
+            r"n_steps: must be an integer",
+        ),
+        (
+            lambda m: m | {"sb3_kwargs": {**m["sb3_kwargs"], "policy_kwargs": {"net_arch": [0]}}},
+            r"meta\.json: sb3_kwargs\.policy_kwargs\.net_arch: must lie in \[1, 4096\], got 0",
+        ),
     ],
 )
 def test_a_bad_meta_is_a_clear_error(run, tmp_path, edit, match) -> None:

@@ -61,9 +61,13 @@ def _file(tmp_path: Path, text: str) -> Path:
         ("[rows.ppo]\nsb3 = { learning_rat = 0.1 }", "rows.ppo.sb3: unknown field(s) ['learning_rat']"),
         (
             "[rows.ppo]\nsb3 = { action_noise_std = 0.1 }",
-            "rows.ppo.sb3: unknown field(s) ['action_noise_std']",
+            "rows.ppo.sb3.action_noise_std: is for SAC and TD3",
         ),
-        ("[rows.ppo]\nsb3 = { gamma = inf }", "rows.ppo.sb3.gamma: must be finite"),
+        ("[rows.ppo]\nsb3 = { gamma = inf }", "rows.ppo.sb3.gamma: must be a finite number, got inf"),
+        (
+            TD3_ROW + "sb3 = { policy_kwargs = { n_critics = 0 } }",
+            "rows.td3.sb3.policy_kwargs.n_critics: must lie in [1, 32], got 0",
+        ),
         ('[rows."a b"]\nalgo = "ppo"', "a row's name is a folder name"),
         (
             TD3_ROW + 'sb3 = { action_noise_std = "lin_x" }',

@@ -1,0 +1,173 @@
+"""The SB3 arguments a run may set: every name is SB3's (or descent's own two), every bad
+value is refused by field and value where it enters — train, descent train, a sweep file,
+a run's meta.json — before anything is built."""
+
+from __future__ import annotations
+
+import inspect
+from pathlib import Path
+
+import pytest
+
+from baselines.hyperparams import ALGOS, algo_defaults
+from baselines.sb3_args import ARGUMENTS, POLICY_ARGUMENTS, POLICY_CLASSES, REFUSED, check_sb3_kwargs
+
+OURS = {"normalize_reward", "action_noise_std"}  # baselines.train's, not SB3's
+
+
+def _algo_class(algo: str):
+    from stable_baselines3 import PPO, SAC, TD3
+
+    return {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+
+
+@pytest.mark.parametrize("algo", sorted(ALGOS))
+def test_every_checked_name_is_an_argument_of_sb3_or_of_descent(algo) -> None:
+    model = _algo_class(algo)
+    assert set(ARGUMENTS[algo]) - OURS <= set(inspect.signature(model.__init__).parameters)
+    policy = model.policy_aliases["MlpPolicy"]
+    assert set(POLICY_ARGUMENTS[algo]) <= set(inspect.signature(policy.__init__).parameters)
+    assert set(POLICY_CLASSES) <= set(inspect.signature(policy.__init__).parameters)
+
+
+def test_every_refused_name_is_an_argument_of_sb3() -> None:
+    names = set().union(*(inspect.signature(_algo_class(a).__init__).parameters for a in ALGOS))
+    assert set(REFUSED) <= names
+
+
+def test_the_defaults_and_the_sweep_files_rows_pass() -> None:
+    from baselines.sweep import load_sweep
+
+    for algo in ALGOS:
+        check_sb3_kwargs(algo, algo_defaults(algo)["kwargs"], "defaults")
+
+    for path in sorted(Path(__file__).parents[2].glob("sweeps/*.toml")):
+        load_sweep(path)  # each row's sb3 table checked on reading
+
+
+@pytest.mark.parametrize(
+    ("algo", "kwargs", "message"),
+    [
+        ("sac", {"gamma": 2.0}, r"s\.gamma: must lie in \(0, 1\], got 2.0"),
+        ("sac", {"gamma": float("nan")}, r"s\.gamma: must be a finite number, got nan"),
+        ("ppo", {"gae_lambda": -0.1}, r"s\.gae_lambda: must lie in \[0, 1\], got -0.1"),
+        ("sac", {"tau": 0.0}, r"s\.tau: must lie in \(0, 1\], got 0.0"),
+        ("sac", {"batch_size": 0}, r"s\.batch_size: must lie in \[1, 1e\+06\], got 0"),
+        ("sac", {"batch_size": 64.0}, r"s\.batch_size: must be an integer, got 64.0"),
+        ("sac", {"batch_size": True}, r"s\.batch_size: must be an integer, got True"),
+        ("td3", {"buffer_size": 10**9}, r"s\.buffer_size: must lie in \[1, 1e\+07\], got 1000000000"),
+        ("td3", {"learning_starts": -1}, r"s\.learning_starts: must lie in"),
+        ("td3", {"train_freq": 0}, r"s\.train_freq: must lie in \[1, 1e\+06\], got 0"),
+        ("td3", {"train_freq": [4, "episode"]}, r"s\.train_freq: must be an integer"),
+        ("td3", {"gradient_steps": 0}, r"s\.gradient_steps: must lie in \[1, 10000\], got 0"),
+        ("td3", {"policy_delay": 0}, r"s\.policy_delay: must lie in"),
+        ("td3", {"target_policy_noise": -0.2}, r"s\.target_policy_noise: must lie in"),
+        ("sac", {"learning_rate": -1e-3}, r"s\.learning_rate: must lie in \(0, 1\], got -0.001"),
+        ("sac", {"learning_rate": "lin_0"}, r"s\.learning_rate: must lie in \(0, 1\], got 0.0"),
+        (
+            "ppo",
+            {"learning_rate": "cos_3e-4"},
+            r"s\.learning_rate 'cos_3e-4': give a number or 'lin_<start>'",
+        ),
+        ("ppo", {"clip_range": 0.0}, r"s\.clip_range: must lie in \(0, 10\], got 0.0"),
+        ("ppo", {"n_steps": 0}, r"s\.n_steps: must lie in"),
+        ("ppo", {"n_epochs": 2.5}, r"s\.n_epochs: must be an integer, got 2.5"),
+        ("ppo", {"ent_coef": "auto"}, r"s\.ent_coef: must be a finite number, got 'auto'"),
+        ("ppo", {"max_grad_norm": 0.0}, r"s\.max_grad_norm: must lie in \(0, 1e\+06\]"),
+        ("sac", {"ent_coef": -0.1}, r"s\.ent_coef: must lie in \[0, 1000\], got -0.1"),
+        ("sac", {"ent_coef": "auto_-1"}, r"s\.ent_coef: must be a number >= 0, 'auto' or 'auto_<start>'"),
+        ("sac", {"ent_coef": "autox"}, r"s\.ent_coef: must be a number >= 0, 'auto' or 'auto_<start>'"),
+        ("sac", {"target_entropy": "x"}, r"s\.target_entropy: must be a finite number, got 'x'"),
+        ("sac", {"use_sde": 1}, r"s\.use_sde: must be true or false, got 1"),
+        ("sac", {"normalize_reward": "yes"}, r"s\.normalize_reward: must be true or false, got 'yes'"),
+        ("sac", {"action_noise_std": 0.0}, r"s\.action_noise_std: must lie in \(0, 2\], got 0.0"),
+        ("ppo", {"action_noise_std": 0.1}, r"s\.action_noise_std: is for SAC and TD3"),
+        ("td3", {"ent_coef": 0.1}, r"s: unknown field\(s\) \['ent_coef'\]"),
+        ("sac", {"seed": 3}, r"s\.seed: may not be set \(the run's seed"),
+        ("sac", {"device": "cuda"}, r"s\.device: may not be set"),
+        ("sac", {"action_noise": 0.1}, r"s\.action_noise: may not be set \(give action_noise_std"),
+        ("sac", {"policy_kwargs": [64]}, r"s\.policy_kwargs: must be a table, got \[64\]"),
+        (
+            "sac",
+            {"policy_kwargs": {"n_critics": 0}},
+            r"s\.policy_kwargs\.n_critics: must lie in \[1, 32\], got 0",
+        ),
+        ("td3", {"policy_kwargs": {"n_critics": 2.0}}, r"s\.policy_kwargs\.n_critics: must be an integer"),
+        ("ppo", {"policy_kwargs": {"n_critics": 2}}, r"s\.policy_kwargs: unknown field\(s\) \['n_critics'\]"),
+        (
+            "sac",
+            {"policy_kwargs": {"net_arch": [64, 0]}},
+            r"s\.policy_kwargs\.net_arch: must lie in \[1, 4096\]",
+        ),
+        (
+            "sac",
+            {"policy_kwargs": {"net_arch": 64}},
+            r"s\.policy_kwargs\.net_arch: must be a list of at most 16",
+        ),
+        ("sac", {"policy_kwargs": {"net_arch": [8] * 17}}, r"s\.policy_kwargs\.net_arch: must be a list"),
+        (
+            "sac",
+            {"policy_kwargs": {"net_arch": {"pi": [64], "vf": [64]}}},
+            r"net_arch: unknown field\(s\) \['vf'\]",
+        ),
+        (
+            "ppo",
+            {"policy_kwargs": {"net_arch": {"pi": [64], "vf": [-1]}}},
+            r"s\.policy_kwargs\.net_arch\.vf: must lie",
+        ),
+        (
+            "ppo",
+            {"policy_kwargs": {"log_std_init": float("inf")}},
+            r"log_std_init: must be a finite number, got inf",
+        ),
+        ("ppo", {"policy_kwargs": {"activation_fn": "ReLU"}}, r"activation_fn: may not be set \(a class"),
+        ("sac", "lr=1", r"s: must be a table of sac arguments, got 'lr=1'"),
+    ],
+)
+def test_a_bad_sb3_argument_is_refused_by_field_and_value(algo, kwargs, message) -> None:
+    with pytest.raises(ValueError, match=message):
+        check_sb3_kwargs(algo, kwargs, "rows.s")
+
+
+def test_good_values_of_each_kind_pass() -> None:
+    sac_net = {"net_arch": {"pi": [64], "qf": [64, 64]}, "n_critics": 10}
+    check_sb3_kwargs("sac", {"ent_coef": "auto_0.1", "target_entropy": -3.0, "gradient_steps": -1,
+                             "learning_rate": "lin_7e-4", "policy_kwargs": sac_net}, "ok")  # fmt: skip
+    ppo_net = {"net_arch": {"pi": [32], "vf": [32]}, "ortho_init": False}
+    check_sb3_kwargs("ppo", {"clip_range_vf": None, "target_kl": None, "ent_coef": 0.0,
+                             "policy_kwargs": ppo_net}, "ok")  # fmt: skip
+    check_sb3_kwargs(
+        "td3", {"action_noise_std": "lin_0.3", "train_freq": 8, "policy_kwargs": {"n_critics": 1}}, "ok"
+    )
+
+
+def test_train_refuses_a_bad_value_before_it_builds_anything(tmp_path) -> None:
+    from baselines.train import train
+
+    with pytest.raises(
+        ValueError, match=r"train: sb3\.policy_kwargs\.n_critics: must lie in \[1, 32\], got 0"
+    ):
+        train("redebus", "sac", 64, 0, tmp_path / "run", eval_road=None, progress_bar=False,
+              overrides={"policy_kwargs": {"net_arch": [8], "n_critics": 0}})  # fmt: skip
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_descent_train_exits_2_naming_the_argument(tmp_path, capsys) -> None:
+    from descent_env.cli import main
+
+    args = ["train", "redebus", "--algo", "sac", "--timesteps", "64", "--out", str(tmp_path / "run"),
+            "--eval-road", "none", "--sb3", "gamma=2"]  # fmt: skip
+    assert main(args) == 2
+    assert "train: sb3.gamma: must lie in (0, 1], got 2" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("algo", sorted(ALGOS))
+def test_a_searchs_draws_pass(algo) -> None:
+    import optuna
+
+    from baselines.tune import SAMPLERS
+
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    for _ in range(50):
+        check_sb3_kwargs(algo, SAMPLERS[algo](study.ask()), f"trial of {algo}")
