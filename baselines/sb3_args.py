@@ -15,7 +15,9 @@ Imports: :mod:`descent_env.errors` only (checking needs no SB3 class).
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable
+from itertools import pairwise
 from typing import Any
 
 from descent_env.errors import check_known_fields, check_number
@@ -36,8 +38,7 @@ REFUSED = {
     "_init_setup_model": "descent builds the model",
 }
 #: policy_kwargs names that stand for a class or a function (no JSON value): refused
-POLICY_CLASSES = ("activation_fn", "features_extractor_class", "features_extractor_kwargs",
-                  "optimizer_class", "optimizer_kwargs")  # fmt: skip
+POLICY_CLASSES = ("activation_fn", "features_extractor_class", "features_extractor_kwargs", "optimizer_class")
 
 
 def linear_start(value: str, name: str) -> float:
@@ -68,7 +69,7 @@ def _bool(where: str, value: Any) -> None:
 
 def _int(low: int, high: int) -> Callable[[str, Any], None]:
     def check(where: str, value: Any) -> None:
-        if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             raise ValueError(f"{where}: must be an integer, got {value!r}")
         check_number(where, value, low, high, integer=True)
 
@@ -94,25 +95,30 @@ def _rate(high: float) -> Callable[[str, Any], None]:
     return check
 
 
+def _train_freq(where: str, value: Any) -> None:
+    if isinstance(value, list | tuple):  # SB3's (n, "episode") asserts one env; (n, "step") is n
+        raise ValueError(f"{where}: give the number of steps between updates (an integer), got {value!r}")
+    _int(1, 1_000_000)(where, value)
+
+
 def _gradient_steps(where: str, value: Any) -> None:
     """SB3's ``gradient_steps``: n ≥ 1 updates per rollout, or -1 (as many as its steps)."""
-    if value != -1 or isinstance(value, bool):
+    if not (type(value) is int and value == -1):
         _int(1, 10_000)(where, value)
 
 
 def _ent_coef(where: str, value: Any) -> None:
     """SAC's ``ent_coef``: a number ≥ 0, ``"auto"`` or ``"auto_X"`` (learned from X > 0)."""
-    if isinstance(value, str):
-        if value == "auto":
-            return
-        try:
-            start = float(value[5:]) if value.startswith("auto_") else None
-        except ValueError:
-            start = None
-        if start is None or not (math.isfinite(start) and start > 0):
-            raise ValueError(f"{where}: must be a number >= 0, 'auto' or 'auto_<start>', got {value!r}")
+    if not isinstance(value, str):
+        check_number(where, value, 0.0, 1e3)
         return
-    check_number(where, value, 0.0, 1e3)
+    head, *start = value.split("_")  # as SB3 reads it
+    try:
+        ok = head == "auto" and (not start or (len(start) == 1 and 0 < float(start[0]) <= 1e3))
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ValueError(f"{where}: must be a number in [0, 1000], 'auto' or 'auto_<start>', got {value!r}")
 
 
 def _target_entropy(where: str, value: Any) -> None:
@@ -127,41 +133,70 @@ def _layers(where: str, value: Any) -> None:
         _int(1, 4096)(where, width)
 
 
-def _net_arch(heads: tuple[str, ...]) -> Callable[[str, Any], None]:
-    """A list of layer widths (shared by every head), or a table of one list per head."""
+def _net_arch(heads: tuple[str, ...], every_head: bool) -> Callable[[str, Any], None]:
+    """A list of layer widths (shared by every head), or a table of one list per head (each
+    head given, with ``every_head``: SB3's SAC and TD3 assert both)."""
 
     def check(where: str, value: Any) -> None:
-        if isinstance(value, dict):
-            check_known_fields(value, set(heads), where)
-            for head, layers in value.items():
-                _layers(f"{where}.{head}", layers)
-        else:
+        if not isinstance(value, dict):
             _layers(where, value)
+            return
+        check_known_fields(value, set(heads), where)
+        missing = sorted(set(heads) - set(value)) if every_head else []
+        if missing:
+            raise ValueError(f"{where}: a table of layers needs {' and '.join(heads)}, got {value!r}")
+        for head, layers in value.items():
+            _layers(f"{where}.{head}", layers)
 
     return check
 
 
-_OFF_POLICY = {
+def _adam(where: str, value: Any) -> None:
+    """``optimizer_kwargs`` of SB3's Adam, plain numbers (the RL Zoo's ``eps``)."""
+    if not isinstance(value, dict):
+        raise ValueError(f"{where}: must be a table, got {value!r}")
+    check_known_fields(value, {"eps", "weight_decay", "betas", "amsgrad"}, where)
+    if "eps" in value:
+        check_number(f"{where}.eps", value["eps"], 0.0, 1.0, low_open=True)
+    if "weight_decay" in value:
+        check_number(f"{where}.weight_decay", value["weight_decay"], 0.0, 1.0)
+    if "betas" in value:
+        betas = value["betas"]
+        if not isinstance(betas, list | tuple) or len(betas) != 2:
+            raise ValueError(f"{where}.betas: must be a pair, got {betas!r}")
+        for beta in betas:
+            check_number(f"{where}.betas", beta, 0.0, 1.0)
+            if beta == 1.0:
+                raise ValueError(f"{where}.betas: must lie in [0, 1), got {betas!r}")
+    if "amsgrad" in value:
+        _bool(f"{where}.amsgrad", value["amsgrad"])
+
+
+_COMMON = {
     "learning_rate": _rate(1.0),
-    "buffer_size": _int(1, 10_000_000),
+    "gamma": _real(0.0, 1.0, low_open=True),
+    "stats_window_size": _int(1, 1_000_000),
+    "normalize_reward": _bool,
+}
+_SDE = {"use_sde": _bool, "sde_sample_freq": _int(-1, 1_000_000)}
+_OFF_POLICY = _COMMON | {
+    "buffer_size": _int(1, 5_000_000),
     "learning_starts": _int(0, 1_000_000_000),
     "batch_size": _int(1, 1_000_000),
     "tau": _real(0.0, 1.0, low_open=True),
-    "gamma": _real(0.0, 1.0, low_open=True),
-    "train_freq": _int(1, 1_000_000),  # steps (SB3's per-episode unit needs one env)
+    "train_freq": _train_freq,
     "gradient_steps": _gradient_steps,
-    "stats_window_size": _int(1, 1_000_000),
+    "n_steps": _int(1, 1_000),  # n-step returns
     "action_noise_std": lambda where, value: noise_std_start(value, where),
-    "normalize_reward": _bool,
 }
 #: per algorithm, the SB3 arguments descent passes and each one's check
 ARGUMENTS: dict[str, dict[str, Callable[[str, Any], None]]] = {
-    "ppo": {
-        "learning_rate": _rate(1.0),
-        "n_steps": _int(1, 1_000_000),
-        "batch_size": _int(1, 1_000_000),
+    "ppo": _COMMON
+    | _SDE
+    | {
+        "n_steps": _int(2, 1_000_000),  # (SB3 asserts n_steps × envs > 1)
+        "batch_size": _int(2, 1_000_000),  # (SB3 asserts > 1)
         "n_epochs": _int(1, 1_000),
-        "gamma": _real(0.0, 1.0, low_open=True),
         "gae_lambda": _real(0.0, 1.0),
         "clip_range": _rate(10.0),
         "clip_range_vf": _real(0.0, 10.0, low_open=True, optional=True),
@@ -169,55 +204,61 @@ ARGUMENTS: dict[str, dict[str, Callable[[str, Any], None]]] = {
         "ent_coef": _real(0.0, 1e3),
         "vf_coef": _real(0.0, 1e3),
         "max_grad_norm": _real(0.0, 1e6, low_open=True),
-        "use_sde": _bool,
-        "sde_sample_freq": _int(-1, 1_000_000),
         "target_kl": _real(0.0, 1e3, low_open=True, optional=True),
-        "stats_window_size": _int(1, 1_000_000),
-        "normalize_reward": _bool,
     },
     "sac": _OFF_POLICY
+    | _SDE
     | {
         "ent_coef": _ent_coef,
-        "target_update_interval": _int(1, 1_000_000),
+        "target_update_interval": _int(1, 1_000),
         "target_entropy": _target_entropy,
-        "use_sde": _bool,
-        "sde_sample_freq": _int(-1, 1_000_000),
         "use_sde_at_warmup": _bool,
     },
     "td3": _OFF_POLICY
     | {
-        "policy_delay": _int(1, 1_000_000),
+        "policy_delay": _int(1, 1_000),
         "target_policy_noise": _real(0.0, 10.0),
         "target_noise_clip": _real(0.0, 10.0),
     },
 }
+_SHARED_POLICY = {"share_features_extractor": _bool, "optimizer_kwargs": _adam}
 #: per algorithm, the MlpPolicy arguments (``policy_kwargs``) and their checks
 POLICY_ARGUMENTS: dict[str, dict[str, Callable[[str, Any], None]]] = {
-    "ppo": {
-        "net_arch": _net_arch(("pi", "vf")),
+    "ppo": _SHARED_POLICY
+    | {
+        "net_arch": _net_arch(("pi", "vf"), every_head=False),
         "log_std_init": _real(-20.0, 2.0),
         "ortho_init": _bool,
-        "share_features_extractor": _bool,
+        "use_expln": _bool,
+        "full_std": _bool,
     },
-    "sac": {
-        "net_arch": _net_arch(("pi", "qf")),
+    "sac": _SHARED_POLICY
+    | {
+        "net_arch": _net_arch(("pi", "qf"), every_head=True),
         "log_std_init": _real(-20.0, 2.0),
         "n_critics": _int(1, 32),
-        "share_features_extractor": _bool,
         "use_expln": _bool,
         "clip_mean": _real(0.0, 100.0, low_open=True),
     },
-    "td3": {
-        "net_arch": _net_arch(("pi", "qf")),
+    "td3": _SHARED_POLICY
+    | {
+        "net_arch": _net_arch(("pi", "qf"), every_head=True),
         "n_critics": _int(1, 32),
-        "share_features_extractor": _bool,
     },
 }
+#: the arguments that act only with ``use_sde = true`` (SB3 ignores them otherwise)
+_ONLY_WITH_SDE = {
+    "ppo": ({"sde_sample_freq"}, {"use_expln", "full_std"}),
+    "sac": ({"sde_sample_freq", "use_sde_at_warmup"}, {"log_std_init", "use_expln", "clip_mean"}),
+    "td3": (set(), set()),
+}
+#: weights of the networks (hidden layers and the critics' ensemble): ~ 200 MB of float32
+_MAX_WEIGHTS = 50_000_000
 
 
 def check_sb3_kwargs(algo: str, kwargs: Any, where: str) -> None:
-    """A ``ValueError`` naming ``where.<field>`` and the value unless ``kwargs`` holds only
-    SB3 arguments of ``algo`` that descent knows (with ``normalize_reward``, and
+    """A ``ValueError`` naming ``where`` (and ``.<field>``) and the value unless ``kwargs``
+    holds only SB3 arguments of ``algo`` that descent knows (with ``normalize_reward``, and
     ``action_noise_std`` for SAC and TD3), each in its range; ``policy_kwargs`` likewise."""
     if algo not in ARGUMENTS:
         raise ValueError(f"{where}: algo {algo!r} is none of {', '.join(sorted(ARGUMENTS))}")
@@ -244,3 +285,28 @@ def check_sb3_kwargs(algo: str, kwargs: Any, where: str) -> None:
     check_known_fields(policy, set(POLICY_ARGUMENTS[algo]), f"{where}.policy_kwargs")
     for key, value in policy.items():
         POLICY_ARGUMENTS[algo][key](f"{where}.policy_kwargs.{key}", value)
+    if not kwargs.get("use_sde", False):
+        own, of_policy = _ONLY_WITH_SDE[algo]
+        idle = sorted(set(kwargs) & own) + sorted(f"policy_kwargs.{k}" for k in set(policy) & of_policy)
+        if idle:
+            raise ValueError(f"{where}.{idle[0]}: acts only with use_sde = true (SB3 ignores it otherwise)")
+    _check_size(algo, policy, where)
+    if "buffer_size" in kwargs and "batch_size" in kwargs and kwargs["buffer_size"] < kwargs["batch_size"]:
+        batch, size = kwargs["batch_size"], kwargs["buffer_size"]
+        raise ValueError(f"{where}.buffer_size: must hold a batch (batch_size {batch}), got {size}")
+
+
+def _check_size(algo: str, policy: dict[str, Any], where: str) -> None:
+    """The hidden layers' weights of the actor and the critics (PPO: the value net) within
+    :data:`_MAX_WEIGHTS`: each width and depth may be fine and their product not."""
+    arch = policy.get("net_arch", [])
+    critics = 1 if algo == "ppo" else policy.get("n_critics", 2)
+    pi, critic = (
+        (arch.get("pi", []), arch.get("vf", arch.get("qf", []))) if isinstance(arch, dict) else (arch, arch)
+    )
+    weights = sum(a * b for a, b in pairwise(pi)) + critics * sum(a * b for a, b in pairwise(critic))
+    if weights > _MAX_WEIGHTS:
+        raise ValueError(
+            f"{where}.policy_kwargs: net_arch {arch!r} and {critics} critic(s) hold {weights:,} hidden "
+            f"weights, more than {_MAX_WEIGHTS:,}"
+        )

@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.hyperparams import ALGOS
+from baselines.hyperparams import ALGOS, algo_defaults
 from baselines.sb3_args import check_sb3_kwargs
 from descent_env.bench.suite import DEFAULT_SUITE, SPLITS, TEST, TRAIN, tasks
 from descent_env.cli import package_version
@@ -234,7 +234,9 @@ def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) ->
     except (TypeError, ValueError) as e:
         raise ValueError(f"{where}.env: {e}") from None
     sb3 = spec.get("sb3", {})
-    check_sb3_kwargs(algo, sb3, f"{where}.sb3")
+    if not isinstance(sb3, dict):
+        raise ValueError(f"{where}.sb3: must be a table of {algo} arguments, got {sb3!r}")
+    check_sb3_kwargs(algo, algo_defaults(algo)["kwargs"] | sb3, f"{where}.sb3")  # as train merges them
     eval_road = spec.get("eval_road", "l218-like")
     if eval_road not in train_roads:
         raise ValueError(f"{where}.eval_road: {eval_road!r} is not a train task of {suite}")

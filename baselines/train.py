@@ -36,7 +36,8 @@ LAYOUT_FIELDS = ("preview_m", "speed_preview", "line_preview", "heading_scale_ra
                  "residual_line_margin_mps2")  # fmt: skip
 
 
-def _algo_class(name: str):
+def algo_class(name: str):
+    """The SB3 class of ``name`` (``"ppo"``, ``"sac"``, ``"td3"``)."""
     from stable_baselines3 import PPO, SAC, TD3
 
     return {"ppo": PPO, "sac": SAC, "td3": TD3}[name]
@@ -107,8 +108,8 @@ def train(
     from stable_baselines3.common.vec_env import VecNormalize
 
     spec = algo_defaults(algo)
-    check_sb3_kwargs(algo, overrides or {}, "train: sb3")
     kwargs = {**spec["kwargs"], **(overrides or {})}
+    check_sb3_kwargs(algo, kwargs, "train: sb3")
     schedules = {k: schedule(kwargs[k], k) for k in ("learning_rate", "clip_range") if k in kwargs}
     n = int(n_envs or spec["n_envs"])
     noise_std = kwargs.pop("action_noise_std", None)
@@ -142,7 +143,7 @@ def train(
             vec = VecNormalize(vec, norm_obs=False, norm_reward=True, gamma=kwargs["gamma"])
         if algo == "ppo":  # a rollout of n_steps per rider; keep the batch a divisor of it
             kwargs["batch_size"] = min(kwargs["batch_size"], kwargs["n_steps"] * n)
-        model = _algo_class(algo)(  # a copy: SB3's SAC adds use_sde to policy_kwargs, in place
+        model = algo_class(algo)(  # a copy: SB3's SAC adds use_sde to policy_kwargs, in place
             "MlpPolicy",
             vec,
             seed=seed,
@@ -320,7 +321,7 @@ def load_agent(path: str | Path) -> Agent:
 
     try:
         model = _model_from_meta(meta)
-    except (TypeError, ValueError, KeyError, AttributeError) as e:  # a value the algorithm cannot take
+    except (TypeError, ValueError, KeyError, AttributeError, AssertionError) as e:  # a value SB3 refuses
         raise ValueError(f"{meta_path}: sb3_kwargs / policy_kwargs cannot build the model ({e})") from None
     try:
         model.set_parameters(str(zip_path), exact_match=True, device="cpu")
@@ -380,7 +381,7 @@ def _model_from_meta(meta: dict[str, Any]):
     kwargs.pop("normalize_reward", None)  # the training env's wrapper: not needed to act
     if "buffer_size" in kwargs:  # off-policy: no replay buffer is needed to act
         kwargs["buffer_size"] = 1
-    algo = _algo_class(meta["algo"])
+    algo = algo_class(meta["algo"])
     with warnings.catch_warnings():  # PPO's batch against n_steps × 1 placeholder env: no rollouts here
         warnings.filterwarnings("ignore", "You have specified a mini-batch size", UserWarning)
         return algo(

@@ -7,23 +7,19 @@ from __future__ import annotations
 import inspect
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from baselines.hyperparams import ALGOS, algo_defaults
 from baselines.sb3_args import ARGUMENTS, POLICY_ARGUMENTS, POLICY_CLASSES, REFUSED, check_sb3_kwargs
+from baselines.train import algo_class
 
 OURS = {"normalize_reward", "action_noise_std"}  # baselines.train's, not SB3's
 
 
-def _algo_class(algo: str):
-    from stable_baselines3 import PPO, SAC, TD3
-
-    return {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
-
-
 @pytest.mark.parametrize("algo", sorted(ALGOS))
 def test_every_checked_name_is_an_argument_of_sb3_or_of_descent(algo) -> None:
-    model = _algo_class(algo)
+    model = algo_class(algo)
     assert set(ARGUMENTS[algo]) - OURS <= set(inspect.signature(model.__init__).parameters)
     policy = model.policy_aliases["MlpPolicy"]
     assert set(POLICY_ARGUMENTS[algo]) <= set(inspect.signature(policy.__init__).parameters)
@@ -31,7 +27,7 @@ def test_every_checked_name_is_an_argument_of_sb3_or_of_descent(algo) -> None:
 
 
 def test_every_refused_name_is_an_argument_of_sb3() -> None:
-    names = set().union(*(inspect.signature(_algo_class(a).__init__).parameters for a in ALGOS))
+    names = set().union(*(inspect.signature(algo_class(a).__init__).parameters for a in ALGOS))
     assert set(REFUSED) <= names
 
 
@@ -55,10 +51,14 @@ def test_the_defaults_and_the_sweep_files_rows_pass() -> None:
         ("sac", {"batch_size": 0}, r"s\.batch_size: must lie in \[1, 1e\+06\], got 0"),
         ("sac", {"batch_size": 64.0}, r"s\.batch_size: must be an integer, got 64.0"),
         ("sac", {"batch_size": True}, r"s\.batch_size: must be an integer, got True"),
-        ("td3", {"buffer_size": 10**9}, r"s\.buffer_size: must lie in \[1, 1e\+07\], got 1000000000"),
+        ("td3", {"buffer_size": 10**9}, r"s\.buffer_size: must lie in \[1, 5e\+06\], got 1000000000"),
         ("td3", {"learning_starts": -1}, r"s\.learning_starts: must lie in"),
         ("td3", {"train_freq": 0}, r"s\.train_freq: must lie in \[1, 1e\+06\], got 0"),
-        ("td3", {"train_freq": [4, "episode"]}, r"s\.train_freq: must be an integer"),
+        (
+            "td3",
+            {"train_freq": [4, "episode"]},
+            r"s\.train_freq: give the number of steps between updates \(an integer\), got \[4, 'episode'\]",
+        ),
         ("td3", {"gradient_steps": 0}, r"s\.gradient_steps: must lie in \[1, 10000\], got 0"),
         ("td3", {"policy_delay": 0}, r"s\.policy_delay: must lie in"),
         ("td3", {"target_policy_noise": -0.2}, r"s\.target_policy_noise: must lie in"),
@@ -75,8 +75,16 @@ def test_the_defaults_and_the_sweep_files_rows_pass() -> None:
         ("ppo", {"ent_coef": "auto"}, r"s\.ent_coef: must be a finite number, got 'auto'"),
         ("ppo", {"max_grad_norm": 0.0}, r"s\.max_grad_norm: must lie in \(0, 1e\+06\]"),
         ("sac", {"ent_coef": -0.1}, r"s\.ent_coef: must lie in \[0, 1000\], got -0.1"),
-        ("sac", {"ent_coef": "auto_-1"}, r"s\.ent_coef: must be a number >= 0, 'auto' or 'auto_<start>'"),
-        ("sac", {"ent_coef": "autox"}, r"s\.ent_coef: must be a number >= 0, 'auto' or 'auto_<start>'"),
+        (
+            "sac",
+            {"ent_coef": "auto_-1"},
+            r"s\.ent_coef: must be a number in \[0, 1000\], 'auto' or 'auto_<start>'",
+        ),
+        (
+            "sac",
+            {"ent_coef": "autox"},
+            r"s\.ent_coef: must be a number in \[0, 1000\], 'auto' or 'auto_<start>'",
+        ),
         ("sac", {"target_entropy": "x"}, r"s\.target_entropy: must be a finite number, got 'x'"),
         ("sac", {"use_sde": 1}, r"s\.use_sde: must be true or false, got 1"),
         ("sac", {"normalize_reward": "yes"}, r"s\.normalize_reward: must be true or false, got 'yes'"),
@@ -120,7 +128,52 @@ def test_the_defaults_and_the_sweep_files_rows_pass() -> None:
             {"policy_kwargs": {"log_std_init": float("inf")}},
             r"log_std_init: must be a finite number, got inf",
         ),
-        ("ppo", {"policy_kwargs": {"activation_fn": "ReLU"}}, r"activation_fn: may not be set \(a class"),
+        (
+            "ppo",
+            {"policy_kwargs": {"features_extractor_class": "x"}},
+            r"features_extractor_class: may not be set \(a class",
+        ),
+        ("ppo", {"batch_size": 1}, r"s\.batch_size: must lie in \[2, 1e\+06\], got 1"),
+        ("sac", {"ent_coef": "auto_0_5"}, r"s\.ent_coef: must be a number in"),
+        ("sac", {"ent_coef": "auto_1e300"}, r"s\.ent_coef: must be a number in"),
+        ("sac", {"gradient_steps": -1.0}, r"s\.gradient_steps: must be an integer, got -1.0"),
+        ("td3", {"policy_delay": 10**6}, r"s\.policy_delay: must lie in \[1, 1000\]"),
+        (
+            "sac",
+            {"buffer_size": 100, "batch_size": 256},
+            r"s\.buffer_size: must hold a batch \(batch_size 256\)",
+        ),
+        ("sac", {"sde_sample_freq": 4}, r"s\.sde_sample_freq: acts only with use_sde = true"),
+        (
+            "sac",
+            {"policy_kwargs": {"log_std_init": -3}},
+            r"s\.policy_kwargs\.log_std_init: acts only with use_sde",
+        ),
+        (
+            "sac",
+            {"policy_kwargs": {"net_arch": {"pi": [64]}}},
+            r"net_arch: a table of layers needs pi and qf",
+        ),
+        (
+            "sac",
+            {"policy_kwargs": {"net_arch": [4096] * 16, "n_critics": 32}},
+            r"s\.policy_kwargs: net_arch \[4096, .*\] and 32 critic\(s\) hold 8,304,721,920 hidden weights",
+        ),
+        (
+            "ppo",
+            {"policy_kwargs": {"optimizer_kwargs": {"eps": 0}}},
+            r"optimizer_kwargs\.eps: must lie in \(0, 1\]",
+        ),
+        (
+            "ppo",
+            {"policy_kwargs": {"optimizer_kwargs": {"betas": [0.9, 1]}}},
+            r"optimizer_kwargs\.betas: must lie in",
+        ),
+        (
+            "ppo",
+            {"policy_kwargs": {"optimizer_kwargs": {"lr": 1}}},
+            r"optimizer_kwargs: unknown field\(s\) \['lr'\]",
+        ),
         ("sac", "lr=1", r"s: must be a table of sac arguments, got 'lr=1'"),
     ],
 )
@@ -133,9 +186,12 @@ def test_good_values_of_each_kind_pass() -> None:
     sac_net = {"net_arch": {"pi": [64], "qf": [64, 64]}, "n_critics": 10}
     check_sb3_kwargs("sac", {"ent_coef": "auto_0.1", "target_entropy": -3.0, "gradient_steps": -1,
                              "learning_rate": "lin_7e-4", "policy_kwargs": sac_net}, "ok")  # fmt: skip
-    ppo_net = {"net_arch": {"pi": [32], "vf": [32]}, "ortho_init": False}
+    ppo_net = {"net_arch": {"pi": [32]}, "ortho_init": False, "optimizer_kwargs": {"eps": 1e-5}}
     check_sb3_kwargs("ppo", {"clip_range_vf": None, "target_kl": None, "ent_coef": 0.0,
                              "policy_kwargs": ppo_net}, "ok")  # fmt: skip
+    sde = {"log_std_init": -3, "net_arch": [400, 300]}
+    check_sb3_kwargs("sac", {"use_sde": True, "sde_sample_freq": 4, "n_steps": 3, "batch_size": np.int64(64),
+                             "policy_kwargs": sde}, "ok")  # fmt: skip
     check_sb3_kwargs(
         "td3", {"action_noise_std": "lin_0.3", "train_freq": 8, "policy_kwargs": {"n_critics": 1}}, "ok"
     )
