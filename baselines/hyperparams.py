@@ -15,6 +15,9 @@ costs the distance to go at 2 m/s, i.e. hundreds of seconds):
 from __future__ import annotations
 
 VERSION = 1
+#: VecNormalize's clip of a scaled reward where a run sets none (SB3's default; a row's
+#: ``clip_reward`` replaces it)
+CLIP_REWARD = 10.0
 
 ALGOS: dict[str, dict] = {
     "ppo": {

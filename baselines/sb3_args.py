@@ -6,7 +6,7 @@ in its range — checked where it enters, so a bad value is a ``ValueError`` nam
 and the value, not SB3's error mid-training (``n_critics = 0``: "optimizer got an empty
 parameter list") nor a run silently trained on nonsense (γ = 2, τ = 0, ``gradient_steps =
 0``, a layer of width 0 all train without a word from SB3). Also the ``"lin_X"`` schedule
-notation and the two arguments descent adds to SB3's (``normalize_reward``,
+notation and the arguments descent adds to SB3's (``normalize_reward``, ``clip_reward``,
 ``action_noise_std``).
 
 Imports: :mod:`descent_env.errors` only (checking needs no SB3 class).
@@ -177,6 +177,9 @@ _COMMON = {
     "gamma": _real(0.0, 1.0, low_open=True),
     "stats_window_size": _int(1, 1_000_000),
     "normalize_reward": _bool,
+    # VecNormalize's clip of a scaled reward (SB3's 10): a crash's lump of up to −925 s is
+    # 30-60 return scales; clipped at 10 it can cost less than riding (docs/BENCHMARK.md)
+    "clip_reward": _real(0.0, 1e6, low_open=True),
 }
 _SDE = {"use_sde": _bool, "sde_sample_freq": _int(-1, 1_000_000)}
 _OFF_POLICY = _COMMON | {
@@ -258,7 +261,7 @@ _MAX_WEIGHTS = 50_000_000
 
 def check_sb3_kwargs(algo: str, kwargs: Any, where: str) -> None:
     """A ``ValueError`` naming ``where`` (and ``.<field>``) and the value unless ``kwargs``
-    holds only SB3 arguments of ``algo`` that descent knows (with ``normalize_reward``, and
+    holds only SB3 arguments of ``algo`` that descent knows (with ``normalize_reward``, ``clip_reward``, and
     ``action_noise_std`` for SAC and TD3), each in its range; ``policy_kwargs`` likewise."""
     if algo not in ARGUMENTS:
         raise ValueError(f"{where}: algo {algo!r} is none of {', '.join(sorted(ARGUMENTS))}")
@@ -290,6 +293,8 @@ def check_sb3_kwargs(algo: str, kwargs: Any, where: str) -> None:
         idle = sorted(set(kwargs) & own) + sorted(f"policy_kwargs.{k}" for k in set(policy) & of_policy)
         if idle:
             raise ValueError(f"{where}.{idle[0]}: acts only with use_sde = true (SB3 ignores it otherwise)")
+    if "clip_reward" in kwargs and not kwargs.get("normalize_reward", True):
+        raise ValueError(f"{where}.clip_reward: clips the normalised rewards; normalize_reward is false")
     _check_size(algo, policy, where)
     if "buffer_size" in kwargs and "batch_size" in kwargs and kwargs["buffer_size"] < kwargs["batch_size"]:
         batch, size = kwargs["batch_size"], kwargs["buffer_size"]

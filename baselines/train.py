@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.hyperparams import VERSION, algo_defaults
+from baselines.hyperparams import CLIP_REWARD, VERSION, algo_defaults
 from baselines.sb3_args import check_sb3_kwargs, linear_start, noise_std_start
 from baselines.vec_env import make_vec_env
 from descent_env.files import replace_folder, write_atomic
@@ -33,7 +33,7 @@ META = "meta.json"
 #: the EnvConfig fields that lay out what an agent observes and what its actions mean
 #: (recorded in its meta.json): an env must match its training in these
 LAYOUT_FIELDS = ("preview_m", "speed_preview", "line_preview", "heading_scale_rad", "residual_line_scale",
-                 "residual_line_margin_mps2")  # fmt: skip
+                 "residual_line_margin_mps2", "ax_scale_mps2", "ay_scale_mps2")  # fmt: skip
 
 
 def algo_class(name: str):
@@ -97,7 +97,8 @@ def train(
     standard deviation on each action (SB3's ``NormalActionNoise``); ``"lin_X"``: X decayed
     linearly to 0 over the run. ``overrides["normalize_reward"]``: False trains on the raw
     rewards (seconds) instead of the defaults' VecNormalize-scaled ones (every algorithm's
-    default: True). ``optimum``: solve the training road's OCP for the learning curve's
+    default: True); ``overrides["clip_reward"]``: VecNormalize's clip of a scaled reward
+    (default :data:`CLIP_REWARD`, SB3's). ``optimum``: solve the training road's OCP for the learning curve's
     line (and ``meta.json``).
 
     Nothing is lost: the run is trained in a fresh folder beside ``out`` and moved into
@@ -114,6 +115,7 @@ def train(
     n = int(n_envs or spec["n_envs"])
     noise_std = kwargs.pop("action_noise_std", None)
     normalize = kwargs.pop("normalize_reward", spec["normalize_reward"])
+    clip_reward = kwargs.pop("clip_reward", CLIP_REWARD)
     if timesteps < 1:
         raise ValueError(f"train: timesteps must be >= 1, got {timesteps}")
     noise = _action_noise(noise_std, draws=max(1, timesteps // n))  # a draw per rider per step
@@ -140,7 +142,9 @@ def train(
     try:  # from here on, any exit removes the temporary folder
         vec = make_vec_env(n, seed=seed, **env_kwargs)
         if normalize:
-            vec = VecNormalize(vec, norm_obs=False, norm_reward=True, gamma=kwargs["gamma"])
+            vec = VecNormalize(
+                vec, norm_obs=False, norm_reward=True, gamma=kwargs["gamma"], clip_reward=clip_reward
+            )
         if algo == "ppo":  # a rollout of n_steps per rider; keep the batch a divisor of it
             kwargs["batch_size"] = min(kwargs["batch_size"], kwargs["n_steps"] * n)
         model = algo_class(algo)(  # a copy: SB3's SAC adds use_sde to policy_kwargs, in place
@@ -194,6 +198,7 @@ def train(
             "sb3_kwargs": {k: v for k, v in kwargs.items() if k != "policy_kwargs"}
             | ({} if noise_std is None else {"action_noise_std": noise_std})
             | {"normalize_reward": normalize}
+            | ({"clip_reward": clip_reward} if normalize else {})
             | {
                 "policy_kwargs": {
                     k: list(v) if isinstance(v, tuple) else v for k, v in kwargs["policy_kwargs"].items()
@@ -379,6 +384,7 @@ def _model_from_meta(meta: dict[str, Any]):
             kwargs[k] = schedule(kwargs[k], k)
     kwargs.pop("action_noise_std", None)  # exploration: not needed to act
     kwargs.pop("normalize_reward", None)  # the training env's wrapper: not needed to act
+    kwargs.pop("clip_reward", None)
     if "buffer_size" in kwargs:  # off-policy: no replay buffer is needed to act
         kwargs["buffer_size"] = 1
     algo = algo_class(meta["algo"])
@@ -440,9 +446,9 @@ def run_meta(path: str | Path) -> dict[str, Any]:
 def observation_kwargs(path: str | Path) -> dict[str, Any]:
     """The env options that shape a trained model's observations and actions
     (:data:`LAYOUT_FIELDS`: its preview points, the speed and line previews, the heading
-    scale, the residual), from its run's meta.json: an env built with them observes the road
-    and acts as the model was trained to. Empty where there is no run there (loading it then
-    says what is missing)."""
+    scale, the residual, the actions' scales), from its run's meta.json: an env built with
+    them observes the road and acts as the model was trained to. Empty where there is no
+    run there (loading it then says what is missing)."""
     path = Path(path)
     try:
         meta = _checked_meta(run_meta(path), _meta_path(path))

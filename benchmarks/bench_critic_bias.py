@@ -9,7 +9,9 @@ at the finish): the printed correlation of Q with G is near +1. Its units are th
 (seconds with ``normalize_reward = false``; divided by VecNormalize's running return
 scale otherwise, a scale the run does not store, hence the correlation, which needs none).
 SAC's soft Q also holds the entropy bonus still to come; TD3's holds none. Positive values
-are overestimation for TD3 (every reward is negative).
+are overestimation for TD3 (every reward is negative). Also what the actor asks along that
+ride: the share of steps whose lateral action is saturated (|a_y| ≥ 0.98 of its scale) and
+the share the envelope clipped.
 
     python benchmarks/bench_critic_bias.py runs/sweep-offpolicy-l218/sac-tuned-300k/s1 \
         runs/sweep-offpolicy-l218/td3-tuned/s0
@@ -30,7 +32,7 @@ def ride_values(model, env, gamma: float) -> dict:
     import torch
 
     obs, _ = env.reset(seed=0)
-    observations, actions, rewards = [], [], []
+    observations, actions, rewards, clipped = [], [], [], []
     terminated = truncated = False
     while not (terminated or truncated):
         action, _ = model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)
@@ -39,6 +41,7 @@ def ride_values(model, env, gamma: float) -> dict:
         actions.append(np.asarray(action, dtype=np.float32))
         obs, reward, terminated, truncated, info = env.step(action)
         rewards.append(reward)
+        clipped.append(info["clipped"])
     returns = np.zeros(len(rewards))
     to_come = 0.0 if terminated else float("nan")  # a truncated ride's tail is unknown
     for t in range(len(rewards) - 1, -1, -1):
@@ -52,10 +55,12 @@ def ride_values(model, env, gamma: float) -> dict:
     return {"time_s": float(info["t_s"]), "finished": bool(info["finished"]),
             "q0": float(q_min[0]), "g0": float(returns[0]),
             "corr": float(np.corrcoef(q_min, returns)[0, 1]) if np.isfinite(returns).all() else float("nan"),
-            "q_min": float(q_min.min()), "q_max": float(q_min.max())}  # fmt: skip
+            "q_min": float(q_min.min()), "q_max": float(q_min.max()),
+            "ay_saturated": float(np.mean(np.abs(np.array(actions)[:, 1]) >= 0.98)),
+            "clipped": float(np.mean(clipped))}  # fmt: skip
 
 
-def return_scale(model, env_kwargs: dict, gamma: float, vector_steps: int) -> dict:
+def return_scale(model, env_kwargs: dict, gamma: float, clip: float, vector_steps: int) -> dict:
     """VecNormalize's return scale (the running std of the discounted return that divides
     the rewards) as ``model``'s stochastic policy builds it from random starts, 4 riders,
     and a step's reward divided by it (a run does not store its own scale)."""
@@ -66,7 +71,7 @@ def return_scale(model, env_kwargs: dict, gamma: float, vector_steps: int) -> di
 
     set_random_seed(0)  # the policy's sampled actions: the same scale from one call to the next
     vec = VecNormalize(make_vec_env(4, seed=0, **{**env_kwargs, "random_start": True}),
-                       norm_obs=False, norm_reward=True, gamma=gamma)  # fmt: skip
+                       norm_obs=False, norm_reward=True, gamma=gamma, clip_reward=clip)  # fmt: skip
     obs, steps = vec.reset(), []
     for _ in range(vector_steps):
         action, _ = model.predict(obs, deterministic=False)
@@ -84,6 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     import torch
 
+    from baselines.hyperparams import CLIP_REWARD
     from baselines.select import run_models
     from baselines.train import env_kwargs_from_json, load_agent
     from descent_env.env import DescentEnv
@@ -116,14 +122,16 @@ def main(argv: list[str] | None = None) -> int:
         )
         units = "VecNormalize-scaled" if normalized else "in s"
         print(f"{run} ({agent.meta['algo']}, γ {gamma}, rewards {units})")
-        print("   steps   ride s  finished  Q(s0,a0)   G0 (s)   min Q   max Q   corr(Q, G)")
+        print("   steps   ride s  finished  Q(s0,a0)   G0 (s)   min Q   max Q   corr(Q, G)  |a_y|=1  clipped")
         for i, (steps, path) in enumerate(found):
             model = (agent if i == 0 else load_agent(path)).model
             r = ride_values(model, env, gamma)
             print(f"{steps:8d} {r['time_s']:8.2f}  {str(r['finished']):8s} {r['q0']:9.2f} {r['g0']:8.2f} "
-                  f"{r['q_min']:7.2f} {r['q_max']:7.2f}   {r['corr']:+.2f}", flush=True)  # fmt: skip
+                  f"{r['q_min']:7.2f} {r['q_max']:7.2f}   {r['corr']:+.2f}      {r['ay_saturated']:5.2f}    "
+                  f"{r['clipped']:5.2f}", flush=True)  # fmt: skip
         if normalized:
-            scaled = return_scale(model, env_kwargs, gamma, args.scale_steps)
+            clip = float(agent.meta["sb3_kwargs"].get("clip_reward", CLIP_REWARD))
+            scaled = return_scale(model, env_kwargs, gamma, clip, args.scale_steps)
             print(f"VecNormalize's return scale under the last checkpoint's policy: {scaled['scale_s']:.1f} "
                   f"s; a riding step's reward in the critic's units {scaled['step_reward']:.4f} (a crash's: "
                   f"clipped at -{scaled['clip']:g})")  # fmt: skip

@@ -234,25 +234,33 @@ def test_td3_exploration_noise_is_recorded_and_its_model_loads(tmp_path, std) ->
         train("redebus", "ppo", 300, 0, tmp_path / "ppo", eval_road=None, overrides={"action_noise_std": 0.1})
 
 
-def test_normalize_reward_false_leaves_the_env_unwrapped_plumbing(tmp_path, monkeypatch) -> None:
-    """Plumbing: ``normalize_reward`` reaches the VecNormalize choice and the run's meta."""
+def test_normalize_reward_and_clip_reward_reach_vecnormalize_plumbing(tmp_path, monkeypatch) -> None:
+    """Plumbing: ``normalize_reward`` reaches the VecNormalize choice, ``clip_reward`` its
+    clip (SB3's 10 where none is given), and both the run's meta."""
     import stable_baselines3.common.vec_env as sb3_vec
 
-    made: list[bool] = []
+    made: list[tuple[bool, float]] = []
 
     class Recording(sb3_vec.VecNormalize):
         def __init__(self, venv, **kwargs) -> None:
-            made.append(kwargs.get("norm_reward", True))
+            made.append((kwargs.get("norm_reward", True), kwargs.get("clip_reward", 10.0)))
             super().__init__(venv, **kwargs)
 
     monkeypatch.setattr(sb3_vec, "VecNormalize", Recording)
-    for normalize, wrapped in ((False, []), (True, [True])):  # no evaluation env here: the training env's
+    cases = (  # no evaluation env here: the training env's wrapper only
+        ({"normalize_reward": False}, []),
+        ({"normalize_reward": True}, [(True, 10.0)]),
+        ({"clip_reward": 1000.0}, [(True, 1000.0)]),
+    )
+    for i, (given, wrapped) in enumerate(cases):
         made.clear()
-        run = train("redebus", "td3", 200, 0, tmp_path / f"td3-{normalize}", eval_road=None, n_envs=2,
-                    progress_bar=False, overrides={"learning_starts": 100, "normalize_reward": normalize},
-                    optimum=False)  # fmt: skip
+        overrides = {"learning_starts": 100, **given}
+        run = train("redebus", "td3", 200, 0, tmp_path / f"td3-{i}", eval_road=None, n_envs=2,
+                    progress_bar=False, overrides=overrides, optimum=False)  # fmt: skip
         assert made == wrapped
-        assert json.loads((run / "meta.json").read_text())["sb3_kwargs"]["normalize_reward"] is normalize
+        meta = json.loads((run / "meta.json").read_text())["sb3_kwargs"]
+        assert meta["normalize_reward"] is bool(wrapped)
+        assert meta.get("clip_reward") == (wrapped[0][1] if wrapped else None)
         load_agent(run)
     with pytest.raises(ValueError, match="normalize_reward: must be true or false, got 'no'"):
         train("redebus", "td3", 200, 0, tmp_path / "x", eval_road=None, overrides={"normalize_reward": "no"})
