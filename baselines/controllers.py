@@ -113,8 +113,9 @@ class Policy:
 
 
 def env_for(spec: str, **env_kwargs: Any) -> DescentEnv:
-    """The env of a task (``env_kwargs``) as ``spec`` observes it: an agent's own preview
-    (:func:`baselines.train.observation_kwargs`) unless the task sets one."""
+    """The env of a task (``env_kwargs``) as ``spec`` observes it and acts in it: an
+    agent's own preview and action scales (:func:`baselines.train.observation_kwargs`)
+    unless the task sets them."""
     kind, _, arg = spec.partition(":")
     if kind == "sb3" and arg:
         from baselines.train import observation_kwargs

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import shutil
 import tempfile
 import time
@@ -32,8 +33,9 @@ from descent_env.physics.params import RiderBike
 META = "meta.json"
 #: the EnvConfig fields that lay out what an agent observes and what its actions mean
 #: (recorded in its meta.json): an env must match its training in these
+#: (the action scales are recorded apart, as ``action_scale_mps2``)
 LAYOUT_FIELDS = ("preview_m", "speed_preview", "line_preview", "heading_scale_rad", "residual_line_scale",
-                 "residual_line_margin_mps2", "ax_scale_mps2", "ay_scale_mps2")  # fmt: skip
+                 "residual_line_margin_mps2")  # fmt: skip
 
 
 def algo_class(name: str):
@@ -274,7 +276,8 @@ class Agent:
         return np.asarray(action, dtype=np.float32)
 
     def check_env(self, env) -> None:
-        """A clear error when ``env``'s observations are not laid out as in training."""
+        """A clear error when ``env``'s observations are not laid out as in training, or its
+        actions' scales are not the training's."""
         dim = int(env.observation_space.shape[0])
         if dim != self.meta["observation_dim"]:
             preview = self.meta["env_kwargs"].get("preview_m", "the default preview")
@@ -356,6 +359,13 @@ def _checked_meta(meta: dict[str, Any], where: Path) -> dict[str, Any]:
         if not isinstance(meta.get(key), dict):
             raise ValueError(f"{where}: {key} must be an object, got {type(meta.get(key)).__name__}")
     check_sb3_kwargs(meta["algo"], meta["sb3_kwargs"], f"{where}: sb3_kwargs")  # (plain JSON values only)
+    scale = meta.get("action_scale_mps2")
+    if not (
+        isinstance(scale, list)
+        and len(scale) == 2
+        and all(type(a) in (int, float) and math.isfinite(a) and a > 0 for a in scale)
+    ):
+        raise ValueError(f"{where}: action_scale_mps2 must be two positive numbers (a_x, a_y), got {scale!r}")
     return meta
 
 
@@ -446,7 +456,7 @@ def run_meta(path: str | Path) -> dict[str, Any]:
 def observation_kwargs(path: str | Path) -> dict[str, Any]:
     """The env options that shape a trained model's observations and actions
     (:data:`LAYOUT_FIELDS`: its preview points, the speed and line previews, the heading
-    scale, the residual, the actions' scales), from its run's meta.json: an env built with
+    scale, the residual) and its actions' scales, from its run's meta.json: an env built with
     them observes the road and acts as the model was trained to. Empty where there is no
     run there (loading it then says what is missing)."""
     path = Path(path)
@@ -454,9 +464,11 @@ def observation_kwargs(path: str | Path) -> dict[str, Any]:
         meta = _checked_meta(run_meta(path), _meta_path(path))
     except FileNotFoundError:
         return {}
-    return {
+    ax, ay = meta["action_scale_mps2"]
+    layout = {
         k: tuple(v) if isinstance(v, list) else v for k, v in meta["env_kwargs"].items() if k in LAYOUT_FIELDS
     }
+    return layout | {"ax_scale_mps2": float(ax), "ay_scale_mps2": float(ay)}
 
 
 def plot_learning_curves(runs: list[str | Path], path: str | Path, optimum_s: float | None = None) -> Path:

@@ -79,7 +79,7 @@ def return_scale(model, env_kwargs: dict, gamma: float, clip: float, vector_step
         raw = vec.get_original_reward()
         steps.extend(raw[raw > -5.0])  # a riding step's −Δt, not a crash's lump
     scale = float(np.sqrt(vec.ret_rms.var + vec.epsilon))
-    return {"scale_s": scale, "step_reward": float(np.mean(steps)) / scale, "clip": float(vec.clip_reward)}
+    return {"scale_s": scale, "step_reward": float(np.mean(steps)) / scale}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -122,7 +122,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         units = "VecNormalize-scaled" if normalized else "in s"
         print(f"{run} ({agent.meta['algo']}, γ {gamma}, rewards {units})")
-        print("   steps   ride s  finished  Q(s0,a0)   G0 (s)   min Q   max Q   corr(Q, G)  |a_y|=1  clipped")
+        print(
+            "   steps   ride s  finished  Q(s0,a0)   G0 (s)   min Q   max Q   corr(Q, G)  |a_y|≥.98 clipped"
+        )
         for i, (steps, path) in enumerate(found):
             model = (agent if i == 0 else load_agent(path)).model
             r = ride_values(model, env, gamma)
@@ -134,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
             scaled = return_scale(model, env_kwargs, gamma, clip, args.scale_steps)
             print(f"VecNormalize's return scale under the last checkpoint's policy: {scaled['scale_s']:.1f} "
                   f"s; a riding step's reward in the critic's units {scaled['step_reward']:.4f} (a crash's: "
-                  f"clipped at -{scaled['clip']:g})")  # fmt: skip
+                  f"clipped at -{clip:g})")  # fmt: skip
     return 0
 
 

@@ -88,6 +88,13 @@ def test_a_crafted_agent_zip_runs_nothing(run, tmp_path) -> None:
             lambda m: m | {"sb3_kwargs": {**m["sb3_kwargs"], "policy_kwargs": {"net_arch": [0]}}},
             r"meta\.json: sb3_kwargs\.policy_kwargs\.net_arch: must lie in \[1, 4096\], got 0",
         ),
+        (
+            lambda m: {k: v for k, v in m.items() if k != "action_scale_mps2"},
+            r"meta\.json: action_scale_mps2 must be two positive numbers \(a_x, a_y\), got None",
+        ),
+        (lambda m: m | {"action_scale_mps2": [8.0, 0.0]}, r"action_scale_mps2 must be two positive numbers"),
+        (lambda m: m | {"action_scale_mps2": [8.0]}, r"action_scale_mps2 must be two positive numbers"),
+        (lambda m: m | {"action_scale_mps2": [8.0, "14"]}, r"action_scale_mps2 must be two positive numbers"),
     ],
 )
 def test_a_bad_meta_is_a_clear_error(run, tmp_path, edit, match) -> None:

@@ -1,4 +1,4 @@
-"""The SB3 arguments a run may set: every name is SB3's (or descent's own two), every bad
+"""The SB3 arguments a run may set: every name is SB3's (or descent's own three), every bad
 value is refused by field and value where it enters — train, descent train, a sweep file,
 a run's meta.json — before anything is built."""
 
@@ -14,7 +14,7 @@ from baselines.hyperparams import ALGOS, algo_defaults
 from baselines.sb3_args import ARGUMENTS, POLICY_ARGUMENTS, POLICY_CLASSES, REFUSED, check_sb3_kwargs
 from baselines.train import algo_class
 
-OURS = {"normalize_reward", "action_noise_std"}  # baselines.train's, not SB3's
+OURS = {"normalize_reward", "clip_reward", "action_noise_std"}  # baselines.train's, not SB3's
 
 
 @pytest.mark.parametrize("algo", sorted(ALGOS))
@@ -88,8 +88,9 @@ def test_the_defaults_and_the_sweep_files_rows_pass() -> None:
         ("sac", {"target_entropy": "x"}, r"s\.target_entropy: must be a finite number, got 'x'"),
         ("sac", {"use_sde": 1}, r"s\.use_sde: must be true or false, got 1"),
         ("sac", {"normalize_reward": "yes"}, r"s\.normalize_reward: must be true or false, got 'yes'"),
-        ("td3", {"clip_reward": 0.0}, r"s\.clip_reward: must lie in \(0, 1e\+06\], got 0.0"),
-        ("td3", {"clip_reward": -10}, r"s\.clip_reward: must lie in \(0, 1e\+06\], got -10"),
+        ("td3", {"clip_reward": 0.5}, r"s\.clip_reward: must lie in \[1, 1e\+06\], got 0.5"),
+        ("td3", {"clip_reward": -10}, r"s\.clip_reward: must lie in \[1, 1e\+06\], got -10"),
+        ("td3", {"clip_reward": 1e7}, r"s\.clip_reward: must lie in \[1, 1e\+06\], got 10000000.0"),
         ("sac", {"clip_reward": float("inf")}, r"s\.clip_reward: must be a finite number, got inf"),
         ("sac", {"clip_reward": float("nan")}, r"s\.clip_reward: must be a finite number, got nan"),
         ("ppo", {"clip_reward": "10"}, r"s\.clip_reward: must be a finite number, got '10'"),
