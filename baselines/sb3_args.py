@@ -179,7 +179,7 @@ _COMMON = {
     "normalize_reward": _bool,
     # VecNormalize's clip of a scaled reward (SB3's 10): a crash's lump of up to −925 s is
     # 30-60 return scales; clipped at 10 it can cost less than riding (docs/BENCHMARK.md)
-    "clip_reward": _real(1.0, 1e6),  # (a riding step is ~0.01: below 1 every crash costs less than riding)
+    "clip_reward": _real(1.0, 1e6),  # (a ride is ~ -5 units: below 1 a crash costs less than riding on)
 }
 _SDE = {"use_sde": _bool, "sde_sample_freq": _int(-1, 1_000_000)}
 _OFF_POLICY = _COMMON | {
