@@ -27,15 +27,18 @@ import numpy as np
 from baselines.hyperparams import CLIP_REWARD, VERSION, algo_defaults
 from baselines.sb3_args import check_sb3_kwargs, linear_start, noise_std_start
 from baselines.vec_env import make_vec_env
+from descent_env.bench.evaluate import POLICY_ENV_FIELDS
 from descent_env.files import replace_folder, write_atomic
 from descent_env.physics.params import RiderBike
 
 META = "meta.json"
+#: the EnvConfig fields of an agent's action scales, recorded in its meta.json apart (as
+#: ``action_scale_mps2``)
+ACTION_SCALE_FIELDS = ("ax_scale_mps2", "ay_scale_mps2")
 #: the EnvConfig fields that lay out what an agent observes and what its actions mean
-#: (recorded in its meta.json): an env must match its training in these
-#: (the action scales are recorded apart, as ``action_scale_mps2``)
-LAYOUT_FIELDS = ("preview_m", "speed_preview", "line_preview", "heading_scale_rad", "residual_line_scale",
-                 "residual_line_margin_mps2")  # fmt: skip
+#: (recorded in its meta.json's env_kwargs): an env must match its training in these.
+#: What the benchmark lets a policy set of its env, less the action scales
+LAYOUT_FIELDS = tuple(f for f in POLICY_ENV_FIELDS if f not in ACTION_SCALE_FIELDS)
 
 
 def algo_class(name: str):
@@ -464,11 +467,10 @@ def observation_kwargs(path: str | Path) -> dict[str, Any]:
         meta = _checked_meta(run_meta(path), _meta_path(path))
     except FileNotFoundError:
         return {}
-    ax, ay = meta["action_scale_mps2"]
     layout = {
         k: tuple(v) if isinstance(v, list) else v for k, v in meta["env_kwargs"].items() if k in LAYOUT_FIELDS
     }
-    return layout | {"ax_scale_mps2": float(ax), "ay_scale_mps2": float(ay)}
+    return layout | {k: float(a) for k, a in zip(ACTION_SCALE_FIELDS, meta["action_scale_mps2"], strict=True)}
 
 
 def plot_learning_curves(runs: list[str | Path], path: str | Path, optimum_s: float | None = None) -> Path:

@@ -47,16 +47,15 @@ def ride_values(model, env, gamma: float) -> dict:
     for t in range(len(rewards) - 1, -1, -1):
         to_come = rewards[t] + gamma * to_come
         returns[t] = to_come
+    actions = np.array(actions)
     with torch.no_grad():
-        q = torch.cat(
-            model.critic(torch.as_tensor(np.array(observations)), torch.as_tensor(np.array(actions))), 1
-        )
+        q = torch.cat(model.critic(torch.as_tensor(np.array(observations)), torch.as_tensor(actions)), 1)
     q_min = q.min(dim=1).values.numpy()
     return {"time_s": float(info["t_s"]), "finished": bool(info["finished"]),
             "q0": float(q_min[0]), "g0": float(returns[0]),
             "corr": float(np.corrcoef(q_min, returns)[0, 1]) if np.isfinite(returns).all() else float("nan"),
             "q_min": float(q_min.min()), "q_max": float(q_min.max()),
-            "ay_saturated": float(np.mean(np.abs(np.array(actions)[:, 1]) >= 0.98)),
+            "ay_saturated": float(np.mean(np.abs(actions[:, 1]) >= 0.98)),
             "clipped": float(np.mean(clipped))}  # fmt: skip
 
 

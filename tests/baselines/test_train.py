@@ -186,12 +186,3 @@ def test_training_on_a_pool_with_named_roads_evaluates_on_a_held_out_road(tmp_pa
     # the held-out env is built without the pool (its named roads stay in training) and ran
     assert evaluations["results"].size >= 1 and np.all(evaluations["results"] < 0)
     assert load_agent(path).meta["env_kwargs"]["road_pool"] == ["redebus"]
-
-
-def test_what_an_agent_may_set_of_its_env_is_what_it_records_plumbing() -> None:
-    """Plumbing: the benchmark lets a policy set of its env exactly what a run's meta.json
-    carries of it (its layout and its action scales), so neither list drifts alone."""
-    from baselines.train import LAYOUT_FIELDS
-    from descent_env.bench.evaluate import POLICY_ENV_FIELDS
-
-    assert set(POLICY_ENV_FIELDS) == set(LAYOUT_FIELDS) | {"ax_scale_mps2", "ay_scale_mps2"}
