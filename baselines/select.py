@@ -48,15 +48,16 @@ def run_models(run: str | Path) -> list[tuple[int, Path]]:
 
 def _task_options(run: str | Path) -> dict[str, Any]:
     """The env options of ``run``'s training that define its task (rider, margins, step,
-    start, procedural ranges, ...), without the choice of road and the randomisation."""
+    start, procedural ranges, ...), without the choice of road, the randomisation and the
+    training's reward shaping."""
     trained = env_kwargs_from_json(json.loads((Path(run) / META).read_text())["env_kwargs"])
-    drop = {"road", "procedural", "procedural_pool", "road_pool", "random_start", "mu_range"}
+    drop = {"road", "procedural", "procedural_pool", "road_pool", "random_start", "mu_range", "qss_shaping"}
     return {k: v for k, v in trained.items() if k not in drop}
 
 
 def road_task(run: str | Path, road: str) -> dict:
     """The named ``road`` ridden once from its start, by ``run``'s rider and options."""
-    kw = _task_options(run) | {"road": road, "random_start": False}
+    kw = _task_options(run) | {"road": road, "random_start": False, "survey_share": 1.0}  # its own survey
     return {"env_kwargs": env_kwargs_to_json(kw), "episodes": 1, "seed": 0}
 
 

@@ -172,11 +172,14 @@ def train(
             CheckpointCallback(max(checkpoint_freq_steps // n, 1), str(folder / "checkpoints"), "model")
         ]
         if eval_road is not None:
-            held_out = {  # the task from its start: no random starts in evaluation
+            # the task from its start: no random starts, rewards −Δt (no shaping); a named
+            # road through its own survey where the pool's were seen through surveys
+            held_out = {
                 **env_kwargs,
                 "random_start": False,
+                "qss_shaping": False,
                 **({"road": "l218-like", "procedural": True} if eval_road == "procedural" else
-                   {"road": eval_road, "procedural": False, "road_pool": ()}),
+                   {"road": eval_road, "procedural": False, "road_pool": (), "survey_share": 1.0}),
             }  # fmt: skip
             eval_vec = make_vec_env(1, seed=10_000 + seed, **held_out)
             if normalize:
@@ -459,9 +462,9 @@ def run_meta(path: str | Path) -> dict[str, Any]:
 def observation_kwargs(path: str | Path) -> dict[str, Any]:
     """The env options that shape a trained model's observations and actions
     (:data:`LAYOUT_FIELDS`: its preview points, the speed and line previews, the heading
-    scale, the residual) and its actions' scales, from its run's meta.json: an env built with
-    them observes the road and acts as the model was trained to. Empty where there is no
-    run there (loading it then says what is missing)."""
+    scale, the residual, the envelope-relative action) and its actions' scales, from its
+    run's meta.json: an env built with them observes the road and acts as the model was
+    trained to. Empty where there is no run there (loading it then says what is missing)."""
     path = Path(path)
     try:
         meta = _checked_meta(run_meta(path), _meta_path(path))
@@ -475,8 +478,9 @@ def observation_kwargs(path: str | Path) -> dict[str, Any]:
 
 def plot_learning_curves(runs: list[str | Path], path: str | Path, optimum_s: float | None = None) -> Path:
     """Minus the mean episode return (the time, for finished episodes; crash penalties
-    included) against the env steps: each run's training episodes (``progress.csv``), its
-    held-out evaluations (``eval/evaluations.npz``, where logged) and the optimum as a line."""
+    included) against the env steps: each run's training episodes (``progress.csv``; not
+    for a run on shaped rewards, whose returns are no times), its held-out evaluations
+    (``eval/evaluations.npz``, where logged) and the optimum as a line."""
     import csv
 
     from matplotlib.ticker import LogLocator, ScalarFormatter
@@ -489,9 +493,11 @@ def plot_learning_curves(runs: list[str | Path], path: str | Path, optimum_s: fl
         run = Path(run)
         with (run / "progress.csv").open() as f:
             rows = [r for r in csv.DictReader(f) if r.get("rollout/ep_rew_mean")]
-        steps = [int(float(r["time/total_timesteps"])) for r in rows]
-        ax.plot(steps, [-float(r["rollout/ep_rew_mean"]) for r in rows], lw=1.0, alpha=0.7, color=f"C{k}",
-                label=f"{run.name}: training episodes")  # fmt: skip
+        meta = run / META
+        if not (meta.is_file() and json.loads(meta.read_text())["env_kwargs"].get("qss_shaping")):
+            steps = [int(float(r["time/total_timesteps"])) for r in rows]
+            ax.plot(steps, [-float(r["rollout/ep_rew_mean"]) for r in rows], lw=1.0, alpha=0.7,
+                    color=f"C{k}", label=f"{run.name}: training episodes")  # fmt: skip
         evals = run / "eval" / "evaluations.npz"
         if evals.is_file():
             with np.load(evals, allow_pickle=False) as e:

@@ -76,7 +76,7 @@ def return_scale(model, env_kwargs: dict, gamma: float, clip: float, vector_step
         action, _ = model.predict(obs, deterministic=False)
         obs, _, _, _ = vec.step(action)
         raw = vec.get_original_reward()
-        steps.extend(raw[raw > -5.0])  # a riding step's −Δt, not a crash's lump
+        steps.extend(raw[raw > -5.0])  # a riding step's reward (−Δt, shaped where trained so), not a crash's
     scale = float(np.sqrt(vec.ret_rms.var + vec.epsilon))
     return {"scale_s": scale, "step_reward": float(np.mean(steps)) / scale}
 
@@ -115,10 +115,16 @@ def main(argv: list[str] | None = None) -> int:
         road = agent.meta.get("eval_road")
         if road in (None, "procedural"):  # a run evaluated on random roads: its training road
             road = env_kwargs["road"]
-        # the run's evaluation task, as its EvalCallback rode it (baselines.train)
-        env = DescentEnv(
-            **{**env_kwargs, "road": road, "random_start": False, "procedural": False, "road_pool": ()}
-        )
+        # the run's evaluation task, as its EvalCallback rode it (baselines.train), but on
+        # the rewards the critics learned (shaped where the run's were: qss_shaping kept)
+        task = {
+            "road": road,
+            "random_start": False,
+            "procedural": False,
+            "road_pool": (),
+            "survey_share": 1.0,
+        }
+        env = DescentEnv(**{**env_kwargs, **task})
         units = "VecNormalize-scaled" if normalized else "in s"
         print(f"{run} ({agent.meta['algo']}, γ {gamma}, rewards {units})")
         print(

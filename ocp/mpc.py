@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from descent_env.controllers.heuristic import CenterlineController
-from descent_env.env import LINE_INSET_M, DescentEnv, line_plan, road_line
+from descent_env.env import LINE_INSET_M, DescentEnv, line_plan, require_scaled_actions, road_line
 from descent_env.envelope.query import Envelope
 from descent_env.errors import check_number
 from descent_env.physics.loads import Loads
@@ -141,6 +141,7 @@ class MpcController:
     counts of the last episode."""
 
     def __init__(self, env: DescentEnv, options: MpcOptions = MpcOptions()) -> None:
+        require_scaled_actions(env.config, "MPC")
         self.env, self.options = env, options
         cfg = env.config
         self._margin = cfg.gg_margin_mps2 + options.gg_margin_mps2

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from descent_env.controllers.replay import ReplayController
-from descent_env.env import LINE_MARGIN_MPS2, DescentEnv, line_plan
+from descent_env.env import LINE_MARGIN_MPS2, DescentEnv, line_plan, require_scaled_actions
 from descent_env.physics.loads import Loads
 from descent_env.physics.params import GRAVITY_MPS2
 
@@ -22,6 +22,7 @@ class CenterlineController:
 
     def __init__(self, env: DescentEnv, grip_share: float = 0.6, brake_mps2: float = 2.5,
                  k_n: float = 0.15, k_chi: float = 0.6, k_v: float = 2.0) -> None:  # fmt: skip
+        require_scaled_actions(env.config, "CenterlineController")
         self.env, self.grip_share, self.brake_mps2 = env, grip_share, brake_mps2
         self.k_n, self.k_chi, self.k_v = k_n, k_chi, k_v
         self._road = None
@@ -81,6 +82,7 @@ class LineController:
     def __init__(self, env: DescentEnv, margin_mps2: float = LINE_MARGIN_MPS2) -> None:
         if margin_mps2 < 0:
             raise ValueError(f"LineController: margin_mps2 must be >= 0, got {margin_mps2}")
+        require_scaled_actions(env.config, "LineController")
         self.env, self.margin_mps2 = env, margin_mps2
         self._road = None
         self.reset()

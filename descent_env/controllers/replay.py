@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from descent_env.env import DescentEnv
+from descent_env.env import DescentEnv, require_scaled_actions
 from descent_env.planning.tracking import plan_columns, tracking_accel
 
 
@@ -17,6 +17,7 @@ class ReplayController:
     the env ends the episode a micrometre beyond."""
 
     def __init__(self, env: DescentEnv, solution, feedback: bool = True, inset_m: float = 0.05) -> None:
+        require_scaled_actions(env.config, "ReplayController")
         self.env, self.sol, self.feedback = env, solution, feedback
         road, s = env.road, np.asarray(solution.s_m)
         self._s, self._plan = s, plan_columns(solution)

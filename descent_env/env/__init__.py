@@ -12,6 +12,7 @@ from descent_env.env.config import (
     OBS_BOUND,
     EnvConfig,
     preview_channels,
+    require_scaled_actions,
     step_cap,
 )
 from descent_env.env.core import advance, extra_channels, line_plan, observe, qss_speed, road_args, road_line
@@ -20,6 +21,6 @@ from descent_env.env.vector import DescentVectorEnv
 
 __all__ = [
     "LINE_INSET_M", "LINE_MARGIN_MPS2", "OBS_BOUND", "DescentEnv", "DescentVectorEnv", "EnvConfig",
-    "advance", "extra_channels", "line_plan", "observe", "preview_channels", "qss_speed", "road_args",
-    "road_line", "step_cap",
+    "advance", "extra_channels", "line_plan", "observe", "preview_channels", "qss_speed",
+    "require_scaled_actions", "road_args", "road_line", "step_cap",
 ]  # fmt: skip

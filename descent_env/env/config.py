@@ -36,6 +36,10 @@ class EnvConfig:
     # μ = 1.4 (the table's top) — at 10, riders with μ ≥ 0.9 could not be steered round bends.
     ax_scale_mps2: float = 8.0
     ay_scale_mps2: float = 14.0
+    # True: the action is a share of the envelope instead (the square [-1, 1]² onto it about
+    # its interior point: direction atan2(a_x, a_y), usage max(|a_x|, |a_y|)): every action
+    # feasible, none clipped, the edge of the action box the edge of the envelope
+    envelope_action: bool = False
     gg_margin_mps2: float = 0.0
     lateral_margin_m: float = 0.0
     stall_mps: float = 1.0
@@ -44,6 +48,13 @@ class EnvConfig:
     # slow_reference_mps / the ride's mean speed (~0.12) a crash is cheaper than riding on:
     # at 0.01 PPO learns to crash at once (docs/BENCHMARK.md); 0 drops it
     crash_penalty_scale: float = 1.0
+    # True: + the centerline's quasi-steady time over each step (τ_qss(s') − τ_qss(s); at an
+    # episode's end the QSS time still to go): a riding step's reward is then the time lost
+    # against that speed, the critics' targets near 0. Potential-based shaping (Ng, Harada &
+    # Russell 1999, Φ = −T_qss to go, Φ = 0 at the end; undiscounted): an ended episode's
+    # return changes by a constant of its start, the same policies are fastest (a
+    # discounted learner's only in an ending's lump). For training; evaluations score −Δt
+    qss_shaping: bool = False
     max_steps: int | None = None  # default: 4 × the road's steps
     # domain randomisation per episode: (low, high) ranges, None keeps the rider's value
     mu_range: tuple[float, float] | None = None
@@ -149,7 +160,19 @@ class EnvConfig:
         num("residual_line_scale", 0.0, 10.0)
         num("residual_line_margin_mps2", 0.0, 10.0)
         num("heading_scale_rad", 0.0, math.pi, low_open=True)
-        for name in ("random_start", "procedural", "speed_preview", "line_preview"):
+        if self.envelope_action is True and self.residual_line_scale > 0:
+            raise ValueError(
+                "EnvConfig.envelope_action: the residual action (residual_line_scale > 0) corrects the line "
+                "controller's in the action scales' units; it cannot be a share of the envelope"
+            )
+        for name in (
+            "random_start",
+            "procedural",
+            "speed_preview",
+            "line_preview",
+            "qss_shaping",
+            "envelope_action",
+        ):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"EnvConfig.{name}: must be True or False, got {getattr(self, name)!r}")
         # numbers as the fields' own types (numpy scalars, 2.0 for an integer field)
@@ -163,6 +186,16 @@ class EnvConfig:
             elif f.name == "preview_m" or f.name.endswith(_PAIRS):
                 if value is not None:
                     object.__setattr__(self, f.name, tuple(float(v) for v in value))
+
+
+def require_scaled_actions(cfg: EnvConfig, who: str) -> None:
+    """Refuse ``who`` (a controller that asks for accelerations as shares of the action
+    scales) an env whose action is a share of the envelope (``envelope_action``)."""
+    if cfg.envelope_action:
+        raise ValueError(
+            f"{who}: asks for accelerations in the action scales' units; this env's action is a share of "
+            "the envelope (envelope_action=True)"
+        )
 
 
 def preview_channels(cfg: EnvConfig) -> int:

@@ -42,6 +42,18 @@ def qss_speed(road: Road, envelope: Envelope, margin_mps2: float = 0.0) -> np.nd
                    lambda: qss_profile(road, envelope, margin_mps2=margin_mps2).v_mps)  # fmt: skip
 
 
+def qss_time(road: Road, envelope: Envelope, margin_mps2: float = 0.0) -> np.ndarray:
+    """τ_qss (s) at ``road``'s grid nodes: the time to each node from the start at
+    :func:`qss_speed` (trapezoids of 1/v), the potential of ``EnvConfig.qss_shaping``;
+    cached per road, rider and margin."""
+
+    def build() -> np.ndarray:
+        pace = 1.0 / qss_speed(road, envelope, margin_mps2)
+        return np.concatenate([[0.0], np.cumsum(0.5 * (pace[1:] + pace[:-1]) * np.diff(road.s_m))])
+
+    return derived(road, ("qss time", envelope.rider, margin_mps2), build)
+
+
 def road_line(road: Road, inset_m: float) -> np.ndarray:
     """:func:`~descent_env.planning.line.min_curvature_line` of ``road``, cached per inset."""
     return derived(road, ("line", inset_m), lambda: min_curvature_line(road, inset_m))
@@ -113,7 +125,8 @@ def _per_cell(values: np.ndarray) -> np.ndarray:
 
 def _config_args(cfg: EnvConfig) -> np.ndarray:
     return np.array([cfg.ds_m, cfg.substeps, cfg.ax_scale_mps2, cfg.ay_scale_mps2, cfg.gg_margin_mps2,
-                     cfg.lateral_margin_m, cfg.stall_mps, cfg.slow_reference_mps], dtype=float)  # fmt: skip
+                     cfg.lateral_margin_m, cfg.stall_mps, cfg.slow_reference_mps, float(cfg.envelope_action)],
+                    dtype=float)  # fmt: skip
 
 
 def _mu_of(envelope: Envelope, mu: np.ndarray | None, n: int) -> np.ndarray:
@@ -121,11 +134,13 @@ def _mu_of(envelope: Envelope, mu: np.ndarray | None, n: int) -> np.ndarray:
 
 
 def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np.ndarray, actions: np.ndarray,
-            mu: np.ndarray | None, end_m: np.ndarray | None = None) -> dict[str, np.ndarray]:  # fmt: skip
+            mu: np.ndarray | None, end_m: np.ndarray | None = None,
+            qss_s: np.ndarray | None = None) -> dict[str, np.ndarray]:  # fmt: skip
     """One step of N riders at arc lengths s (N,) in states y (N, 4) = (n, χ, v, t) under
     actions (N, 2) in [-1, 1]: clip onto the envelope, RK4 over Δs, rewards, ends
     (:func:`descent_env.physics.kernels.advance_many`). ``end_m``: each rider's finish line
-    (default the road's end)."""
+    (default the road's end). ``qss_s``: :func:`qss_time` at the road's nodes, the
+    potential ``cfg.qss_shaping`` reads (the env's nominal rider; needed with it)."""
     n = len(s)
     if not (y[:, 2] > 0).all():
         raise ValueError(f"envelope: v_mps must be > 0 and finite, got {y[~(y[:, 2] > 0), 2][:3]}")
@@ -146,6 +161,14 @@ def advance(road: Road, envelope: Envelope, cfg: EnvConfig, s: np.ndarray, y: np
         out["reward"] = col["reward_time"] + out["reward_penalty"]
     for name in ("clipped", "finished", "crashed", "stalled"):
         out[name] = col[name] > 0.5
+    out["reward_shaping"] = np.zeros(n)
+    if cfg.qss_shaping:  # Φ(s') − Φ(s), Φ = −T_qss to go and 0 once ended (EnvConfig.qss_shaping)
+        if qss_s is None:
+            raise ValueError("advance: cfg.qss_shaping needs qss_s (qss_time of the road)")
+        ended = out["finished"] | out["crashed"] | out["stalled"]
+        tau = np.interp(np.where(ended, end, np.minimum(s_new, end)), road.s_m, qss_s)
+        out["reward_shaping"] = tau - np.interp(s, road.s_m, qss_s)
+        out["reward"] = out["reward"] + out["reward_shaping"]
     return out
 
 
@@ -185,7 +208,8 @@ _NO_EXTRA = np.zeros((0, 2))
 #: what clients that stack infos (TorchRL, gymnasium's vector envs) need.
 INFO_KEYS = ("s_m", "n_m", "chi_rad", "v_mps", "t_s", "finished", "crashed", "stalled", "clipped", "usage",
              "requested_ax_mps2", "requested_ay_mps2", "applied_ax_mps2", "applied_ay_mps2", "reward_time",
-             "reward_penalty", "rider_mu", "rider_mass_kg", "rider_cda_m2", "rider_max_power_w")  # fmt: skip
+             "reward_penalty", "reward_shaping", "rider_mu", "rider_mass_kg", "rider_cda_m2",
+             "rider_max_power_w")  # fmt: skip
 _RIDER_INFO = ("mu", "mass_kg", "cda_m2", "max_power_w")
 
 
@@ -205,7 +229,7 @@ def info_arrays(
     info = {"s_m": s.copy(), "n_m": y[:, 0].copy(), "chi_rad": y[:, 1].copy(), "v_mps": y[:, 2].copy(),
             "t_s": y[:, 3].copy()}  # fmt: skip
     step = {k: np.zeros(n, dtype=bool) for k in ("finished", "crashed", "stalled", "clipped")}
-    step.update({k: np.zeros(n) for k in ("usage", "reward_time", "reward_penalty")})
+    step.update({k: np.zeros(n) for k in ("usage", "reward_time", "reward_penalty", "reward_shaping")})
     step.update({f"{w}_{a}_mps2": np.zeros(n) for w in ("requested", "applied") for a in ("ax", "ay")})
     if out is not None:
         fields = {k: out[k] for k in step if k in out}

@@ -10,7 +10,16 @@ import numpy as np
 
 from descent_env.env import episodes
 from descent_env.env.config import OBS_BOUND, EnvConfig, preview_channels, step_cap
-from descent_env.env.core import _extras, _with_base, advance, info_arrays, observe, qss_speed, residual_plan
+from descent_env.env.core import (
+    _extras,
+    _with_base,
+    advance,
+    info_arrays,
+    observe,
+    qss_speed,
+    qss_time,
+    residual_plan,
+)
 from descent_env.envelope.query import Envelope
 from descent_env.road.bundled import load_road
 from descent_env.road.ribbon import Road
@@ -38,6 +47,10 @@ class DescentEnv(gym.Env):
     tracked by :func:`~descent_env.tracking.tracking_accel`) plus c × the action, in the
     same units, clipped to ±1 of the scales; a zero action rides as the line controller
     (its g-g margin ``residual_line_margin_mps2``, default :data:`LINE_MARGIN_MPS2`).
+    With ``envelope_action`` the action is a share of the envelope instead: the square
+    onto the envelope about its interior point at the step's start (direction
+    atan2(a_x, a_y), 0 left and π/2 forward; usage max(|a_x|, |a_y|)), so every action is
+    feasible, none is clipped, and the box's edge is the envelope's (not with the residual).
 
     ## Observation Space
     ``Box(-10, 10, (8 + C P,), float32)``, P preview points of C channels (5; 6 with
@@ -71,7 +84,15 @@ class DescentEnv(gym.Env):
     ``slow_reference_mps`` / (the ride's mean speed), about 0.12 on l218-like, a crash
     costs less than riding on and ending early pays: at 0.01 PPO learned to crash at once
     (docs/BENCHMARK.md, where 0.25 did no harm).
-    ``info["reward_time"]`` and ``info["reward_penalty"]`` hold the two parts.
+    With ``qss_shaping`` (for training) each step adds the centerline's quasi-steady time
+    over it, τ_qss(s') − τ_qss(s), and the step that ends an episode the quasi-steady time
+    still to go (potential-based shaping, Ng, Harada & Russell 1999, undiscounted: every
+    episode that ends — a finish, a crash, a stall — has its return grown by its start's
+    quasi-steady time to the finish, so the same policies are fastest; the steps being
+    fixed in space, a discounted learner's objective differs only in an ending's lump,
+    which comes discounted): a riding step then costs the time it loses against that speed.
+    ``info["reward_time"]``, ``info["reward_penalty"]`` and ``info["reward_shaping"]`` hold
+    the three parts.
 
     ``procedural=True`` draws a new random descent (``procedural_road``) every episode from
     the env's seeded generator (the id ``descent_env/Descent-procedural-v0``);
@@ -250,9 +271,10 @@ class DescentEnv(gym.Env):
         if self.config.residual_line_scale > 0:
             profile, plan = residual_plan(self.map_road, self.base_envelope, self.config)
             a = _with_base(a, profile.s_m, plan, np.array([self._s]), self._state[None, :], self.config)
-        out = advance(
-            self.road, self.envelope, self.config, np.array([self._s]), self._state[None, :], a, None
-        )
+        cfg = self.config
+        potential = qss_time(self.road, self.base_envelope, cfg.gg_margin_mps2) if cfg.qss_shaping else None
+        s, y = np.array([self._s]), self._state[None, :]
+        out = advance(self.road, self.envelope, cfg, s, y, a, None, qss_s=potential)
         self._state, self._s = out["y"][0], float(out["s"][0])
         self._steps += 1
         terminated = bool(out["crashed"][0] or out["stalled"][0] or out["finished"][0])

@@ -17,6 +17,7 @@ from descent_env.env.core import (
     extra_channels,
     info_arrays,
     observe,
+    qss_time,
     residual_plan,
 )
 from descent_env.env.scalar import DescentEnv
@@ -87,10 +88,16 @@ class DescentVectorEnv(gym.vector.VectorEnv):
             )  # fmt: skip
             plan = (lambda r: residual_plan(r, base, cfg)[1]) if cfg.residual_line_scale > 0 else None
             self._plan = self._joined(maps, plan) if plan else None
+            self._potential = (  # each road's own quasi-steady time (not the joined road's profile)
+                self._joined(roads, lambda r: qss_time(r, base, cfg.gg_margin_mps2)[:, None])[:, 0]
+                if cfg.qss_shaping else None
+            )  # fmt: skip
         else:
             self.road, self.map_road = self.single.road, self.single.map_road
             self._starts, self._ends = np.zeros(1), np.array([self.road.length_m])
             self._extra, self._plan = self.single._extra_table(), self.single._plan_table()
+            base = self.single.base_envelope
+            self._potential = qss_time(self.road, base, cfg.gg_margin_mps2) if cfg.qss_shaping else None
         self.single_observation_space = self.single.observation_space
         self.single_action_space = self.single.action_space
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
@@ -248,7 +255,8 @@ class DescentVectorEnv(gym.vector.VectorEnv):
         residual env's actions on top of the line controller's."""
         if self._plan is not None:
             actions = _with_base(actions, self.road.s_m, self._plan, self._s, self._y, self.config)
-        return advance(self.road, self.envelope, self.config, self._s, self._y, actions, self._mu, self._end)
+        return advance(self.road, self.envelope, self.config, self._s, self._y, actions, self._mu, self._end,
+                       self._potential)  # fmt: skip
 
     def _obs(self) -> np.ndarray:
         mu = self._mu if self.config.mu_range is not None else None

@@ -24,6 +24,7 @@ from descent_env.physics.kernel_cache import njit
 from descent_env.physics.params import GRAVITY_MPS2
 
 TINY = 1e-18
+EDGE_TOL = 1e-12  # a gauge this close above 1 is rounding, not outside the envelope
 ENVELOPE_FIELDS = ("c_x", "c_y", "mass_kg", "drag_n_per_mps2", "max_power_w", "dbeta_rad")
 ROAD_FIELDS = ("s0_m", "spacing_m", "last_index", "closed")
 CONFIG_FIELDS = (
@@ -35,6 +36,7 @@ CONFIG_FIELDS = (
     "lateral_margin",
     "stall",
     "slow_ref",
+    "envelope_action",
 )
 STEP_FIELDS = ("reward", "ax_req", "ay_req", "ax", "ay", "clipped", "usage", "reward_time", "reward_penalty",
                "finished", "crashed", "stalled")  # fmt: skip
@@ -106,7 +108,7 @@ def _clip(ax, ay, v, gx, gy, gz, az, mu, margin, coef, mu_grid, par):
     c where it lies outside; where the road carries no load, the ballistic acceleration."""
     tx, ty, nu, pi = _tau(ax, ay, v, gx, gy, gz, az, par[2], par[3], par[4])
     u = _gauge(tx, ty, nu, pi, mu, margin, coef, mu_grid, par)
-    if not u > 1.0:
+    if not u > 1.0 + EDGE_TOL:  # on the edge to rounding (an envelope action's 1) is on it
         return ax, ay, False, u
     if math.isinf(u):
         tx_c = ty_c = 0.0
@@ -126,6 +128,23 @@ def _radius(alpha, v, gx, gy, gz, az, mu, margin, coef, mu_grid, par):
     sa = math.sin(alpha)
     power = (pi - par[0]) / sa if sa > 0 else math.inf
     return min(rho, power) * nu
+
+
+@njit
+def _envelope_request(u_x, u_y, v, gx, gy, gz, az, mu, margin, coef, mu_grid, par):
+    """(a_x, a_y) of an envelope-relative action (u_x, u_y) in [-1, 1]²: the square onto
+    the envelope about its interior point c, direction α = atan2(u_x, u_y) (the gauge's
+    angle: 0 left, π/2 forward), a share max(|u_x|, |u_y|) of the boundary radius there
+    (its usage); where the road carries no load, none."""
+    share = max(abs(u_x), abs(u_y))
+    _, _, nu, _ = _tau(0.0, 0.0, v, gx, gy, gz, az, par[2], par[3], par[4])
+    if not nu > 0:
+        return 0.0, 0.0
+    alpha = math.atan2(u_x, u_y)
+    reach = share * _radius(alpha, v, gx, gy, gz, az, mu, margin, coef, mu_grid, par) / nu
+    return _accel(
+        par[0] + reach * math.sin(alpha), par[1] + reach * math.cos(alpha), nu, v, gx, gy, par[2], par[3]
+    )
 
 
 @njit
@@ -215,9 +234,14 @@ def advance_many(s, y, actions, mu, end, table, geom, coef, mu_grid, par, cfg):
     substeps = int(cfg[1])
     for r in range(n_riders):
         a0, a1 = min(max(actions[r, 0], -1.0), 1.0), min(max(actions[r, 1], -1.0), 1.0)
-        ax_req, ay_req = a0 * cfg[2], a1 * cfg[3]
         yr = y[r]
         gx, gy, gz, az = _loads(s[r], yr[0], yr[1], yr[2], table, geom)
+        if cfg[8] > 0:
+            ax_req, ay_req = _envelope_request(
+                a0, a1, yr[2], gx, gy, gz, az, mu[r], cfg[4], coef, mu_grid, par
+            )
+        else:
+            ax_req, ay_req = a0 * cfg[2], a1 * cfg[3]
         ax, ay, clipped, usage = _clip(
             ax_req, ay_req, yr[2], gx, gy, gz, az, mu[r], cfg[4], coef, mu_grid, par
         )

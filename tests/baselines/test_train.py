@@ -141,7 +141,8 @@ def test_an_agent_with_its_own_preview_rides_through_the_studies(tmp_path) -> No
 
     preview = (0.0, 5.0, 20.0, 60.0)
     tiny = {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "learning_rate": "lin_3e-4"}
-    layout = {"preview_m": preview, "speed_preview": True, "heading_scale_rad": 0.1, "ay_scale_mps2": 10.0}
+    layout = {"preview_m": preview, "speed_preview": True, "heading_scale_rad": 0.1, "ay_scale_mps2": 10.0,
+              "envelope_action": True}  # fmt: skip
     path = train("redebus", "ppo", 256, 0, tmp_path, env_kwargs=layout, eval_road=None,
                  n_envs=2, progress_bar=False, overrides=tiny)  # fmt: skip
     env = env_for(f"sb3:{path}", road="redebus")
@@ -149,6 +150,7 @@ def test_an_agent_with_its_own_preview_rides_through_the_studies(tmp_path) -> No
         env.config.preview_m == preview and env.config.speed_preview and env.config.heading_scale_rad == 0.1
     )
     assert (env.config.ax_scale_mps2, env.config.ay_scale_mps2) == (8.0, 10.0)  # its actions' meaning
+    assert env.config.envelope_action
     assert env.observation_space.shape == (8 + 6 * len(preview),)
     agent = load_agent(path)  # the schedule as given, in the meta and in the model
     assert agent.meta["sb3_kwargs"]["learning_rate"] == "lin_3e-4"
@@ -186,3 +188,42 @@ def test_training_on_a_pool_with_named_roads_evaluates_on_a_held_out_road(tmp_pa
     # the held-out env is built without the pool (its named roads stay in training) and ran
     assert evaluations["results"].size >= 1 and np.all(evaluations["results"] < 0)
     assert load_agent(path).meta["env_kwargs"]["road_pool"] == ["redebus"]
+
+
+def test_a_run_trained_on_shaped_rewards_is_evaluated_on_the_plain_ones(tmp_path) -> None:
+    """``qss_shaping`` is the training's: the held-out evaluation's return is minus the
+    time (and penalty) of the ride, as the checkpoint saved with it rides an unshaped env."""
+    from baselines.controllers import env_for
+
+    path = train("redebus", "ppo", 256, 0, tmp_path, env_kwargs={"qss_shaping": True}, eval_road="redebus",
+                 eval_freq_steps=256, checkpoint_freq_steps=256, eval_episodes=1, n_envs=2,
+                 progress_bar=False, overrides={"n_steps": 128, "batch_size": 64, "n_epochs": 1})  # fmt: skip
+    evaluated = float(np.load(path / "eval" / "evaluations.npz")["results"][0, 0])
+    checkpoint = path / "checkpoints" / "model_256_steps.zip"
+    env = env_for(f"sb3:{checkpoint}", road="redebus")
+    assert not env.config.qss_shaping
+    policy, (obs, _), total = make_controller(f"sb3:{checkpoint}", env), env.reset(seed=0), 0.0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        total += reward
+        if terminated or truncated:
+            break
+    assert info["reward_shaping"] == 0.0 and evaluated == pytest.approx(total, rel=1e-6)
+
+
+def test_a_run_trained_through_surveys_on_a_share_of_its_pool_is_evaluated_on_a_named_road(tmp_path) -> None:
+    """``survey_share`` is a procedural pool's: the held-out road and a checkpoint choice's
+    road task are ridden through their own survey (a run of the board's
+    residual-ppo-m05-surveys row could not be trained again: its held-out env was refused)."""
+    from baselines.select import road_task
+    from baselines.train import env_kwargs_from_json
+
+    tiny = {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
+    pool = {"procedural": True, "procedural_pool": 2, "procedural_length_m": 400.0, "survey_noise_m": 2.0,
+            "survey_share": 0.5}  # fmt: skip
+    path = train("l218-like", "ppo", 128, 0, tmp_path, env_kwargs=pool, eval_road="redebus",
+                 eval_freq_steps=128, eval_episodes=1, n_envs=2, progress_bar=False,
+                 overrides=tiny)  # fmt: skip
+    assert np.load(path / "eval" / "evaluations.npz")["results"].size >= 1
+    env = DescentEnv(**env_kwargs_from_json(road_task(path, "redebus")["env_kwargs"]))
+    assert env.config.survey_noise_m == 2.0 and env.map_road is not env.road  # the road's own survey

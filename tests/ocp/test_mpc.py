@@ -196,3 +196,8 @@ def test_rollout_json_has_the_solve_figures_at_top_level(capsys) -> None:
                 "failed_solves"):  # fmt: skip
         assert key in out and out[key] >= 0, key
     assert out["finish_rate"] == 1.0 and out["solve_ms_median"] <= out["solve_ms_p95"] <= out["solve_ms_max"]
+
+
+def test_the_mpc_refuses_an_env_whose_action_is_a_share_of_the_envelope() -> None:
+    with pytest.raises(ValueError, match="envelope_action"):
+        MpcController(DescentEnv(road="redebus", envelope_action=True))

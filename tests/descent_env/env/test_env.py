@@ -245,9 +245,10 @@ def test_heading_scale_only_rescales_the_heading_entry(envelopes) -> None:
         make(heading_scale_rad=0.0)
 
 
+@pytest.mark.parametrize("shaping", [False, True])
 @pytest.mark.parametrize("noise", [0.0, 0.3])
-def test_native_vector_env_equals_sync_vector_env(envelopes, noise) -> None:
-    kwargs = {"random_start": True, "mu_range": (0.6, 0.9), "preview_noise": noise}
+def test_native_vector_env_equals_sync_vector_env(envelopes, noise, shaping) -> None:
+    kwargs = {"random_start": True, "mu_range": (0.6, 0.9), "preview_noise": noise, "qss_shaping": shaping}
     sync = gym.make_vec("descent_env/Descent-v0", num_envs=4, vectorization_mode="sync", **kwargs)
     native = gym.make_vec(
         "descent_env/Descent-v0", num_envs=4, vectorization_mode="vector_entry_point", **kwargs
@@ -566,3 +567,113 @@ def test_a_survey_that_folds_is_drawn_again() -> None:
     assert surveyed_road(road, 2.0, seed=int(rng.integers(2**63))).folds
     survey = episodes.pool_map(road, 90, cfg)
     assert survey is not road and not survey.folds
+
+
+def test_qss_shaping_adds_each_steps_quasi_steady_time_and_the_rest_at_the_end(envelopes) -> None:
+    """Potential-based shaping (Φ = −T_qss to go, 0 once ended): whatever a ride does, its
+    shaping terms sum to the quasi-steady time from its start to the finish, integrated
+    here from the QSS profile on a fine grid (not the env's τ table); each riding step's is
+    that time over its Δs; the ride itself and the other reward parts are unchanged."""
+    from descent_env.planning.qss import qss_profile
+
+    def qss_seconds(env, a: float, b: float) -> float:  # ∫ ds / v_qss, v linear between nodes
+        profile = qss_profile(env.road, env.envelope)
+        s = np.linspace(a, b, max(2, int((b - a) / 0.05)))
+        return float(np.trapezoid(1.0 / np.interp(s, profile.s_m, profile.v_mps), s))
+
+    endings = set()
+    for seed, policy in enumerate(("line", "swerve", "brake", "line")):
+        shaped, plain = make(qss_shaping=True, random_start=True).unwrapped, make(random_start=True).unwrapped
+        _, info = shaped.reset(seed=seed)
+        plain.reset(seed=seed)
+        s0, total, steps = info["s_m"], 0.0, 0
+        line = CenterlineController(shaped)
+        while True:
+            a = {"line": line(shaped._observation()), "swerve": np.array([1.0, 1.0]),
+                 "brake": np.array([-1.0, 0.0])}[policy]  # fmt: skip
+            s = shaped._s
+            obs, r, term, trunc, info = shaped.step(np.asarray(a, dtype=np.float32))
+            obs_plain, r_plain, *_ = plain.step(np.asarray(a, dtype=np.float32))
+            np.testing.assert_array_equal(obs, obs_plain)
+            assert r == pytest.approx(info["reward_time"] + info["reward_penalty"] + info["reward_shaping"])
+            assert r - info["reward_shaping"] == pytest.approx(r_plain, abs=1e-12)
+            if not term and steps % 50 == 0:
+                assert info["reward_shaping"] == pytest.approx(qss_seconds(shaped, s, info["s_m"]), rel=1e-3)
+            total += info["reward_shaping"]
+            steps += 1
+            if term or trunc:
+                break
+        endings.add(next(k for k in ("finished", "crashed", "stalled") if info[k]))
+        assert total == pytest.approx(qss_seconds(shaped, s0, shaped.road.length_m), rel=1e-3)
+    assert endings == {"finished", "crashed", "stalled"}
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"gg_margin_mps2": 0.4, "mu_range": (0.5, 0.9), "road": "redebus"}])
+def test_envelope_action_is_the_share_of_the_envelope_it_names(envelopes, kwargs) -> None:
+    """``envelope_action``: what the rider gets is the action's share max(|a_x|, |a_y|) of
+    the envelope (its gauge, read by the Envelope at the step's start) in the direction
+    atan2(a_x, a_y) about the interior point; none clipped, the box's edge on the envelope."""
+    from descent_env.physics.loads import Loads
+
+    env = make(envelope_action=True, random_start=True, **kwargs).unwrapped
+    rng = np.random.default_rng(3)
+    env.reset(seed=0)
+    edges = 0
+    for step in range(400):
+        u = rng.uniform(-1, 1, 2) * (1.0 if step % 3 == 0 else rng.uniform(0.05, 1.0))
+        if step % 3 == 0:
+            u[rng.integers(2)] = rng.choice([-1.0, 1.0])  # on the box's edge
+        u = u.astype(np.float32)
+        n, chi, v, _ = env.state
+        loads = Loads.at(env.road, env.s_m, n, chi, v)
+        envelope, margin = env.envelope, env.config.gg_margin_mps2
+        _, _, term, trunc, info = env.step(u)
+        ax, ay = info["applied_ax_mps2"], info["applied_ay_mps2"]
+        assert not info["clipped"]
+        assert float(envelope.usage(ax, ay, loads, margin)) == pytest.approx(np.abs(u).max(), abs=1e-9)
+        cx, cy = (float(c) for c in envelope.center_accel(loads))
+        assert np.arctan2(ax - cx, ay - cy) == pytest.approx(np.arctan2(*u.astype(float)), abs=1e-9)
+        edges += int(np.abs(u).max() == 1.0)
+        if term or trunc:
+            env.reset(seed=step)
+    assert edges > 100
+    with pytest.raises(ValueError, match="envelope_action"):
+        make(envelope_action=True, residual_line_scale=0.25, line_preview=True)
+    # the controllers ask in the action scales' units: refused, not silently wrong
+    from descent_env.controllers.heuristic import LineController
+    from descent_env.controllers.replay import ReplayController
+
+    for controller in (CenterlineController, LineController, lambda e: ReplayController(e, None)):
+        with pytest.raises(ValueError, match="envelope_action"):
+            controller(env)
+
+
+def test_qss_shaping_on_a_pool_reads_each_riders_own_road(envelopes) -> None:
+    """A pooled vector env joins its roads on one grid; each rider's shaping is its own
+    road's quasi-steady time (integrated here from that road's QSS profile), not the
+    joined road's, whose profile carries one road's end speed into the next's start."""
+    from descent_env.env import DescentVectorEnv
+    from descent_env.planning.qss import qss_profile
+
+    n = 8
+    env = DescentVectorEnv(n, road="procedural", procedural=True, procedural_pool=4,
+                           procedural_length_m=1000.0, qss_shaping=True)  # fmt: skip
+    env.reset(seed=2)
+    roads = env._road_of.copy()  # (an ended rider resets on its next step)
+    assert len(set(roads.tolist())) >= 3
+    total, ended = np.zeros(n), np.zeros(n, dtype=bool)
+    rng = np.random.default_rng(0)
+    for _ in range(600):
+        _, _, term, trunc, info = env.step(rng.uniform(-1, 1, (n, 2)).astype(np.float32))
+        total += np.where(ended, 0.0, info["reward_shaping"])
+        ended |= term
+        assert not (trunc & ~ended).any()
+        if ended.all():
+            break
+    assert ended.all()
+    for i in range(n):
+        road, s0, end = env._pool_roads[roads[i]], env._starts[roads[i]], env._ends[roads[i]]
+        profile = qss_profile(road, env.envelope)
+        s = np.linspace(0.0, end - s0, 20_000)  # (the joined grid cuts a road to whole metres)
+        expected = np.trapezoid(1.0 / np.interp(road.s_m[0] + s, profile.s_m, profile.v_mps), s)
+        assert total[i] == pytest.approx(expected, rel=1e-3)
