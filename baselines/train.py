@@ -172,15 +172,12 @@ def train(
             CheckpointCallback(max(checkpoint_freq_steps // n, 1), str(folder / "checkpoints"), "model")
         ]
         if eval_road is not None:
-            # the task from its start: no random starts, rewards −Δt (no shaping); a named
-            # road through its own survey where the pool's were seen through surveys
-            held_out = {
-                **env_kwargs,
-                "random_start": False,
-                "qss_shaping": False,
-                **({"road": "l218-like", "procedural": True} if eval_road == "procedural" else
-                   {"road": eval_road, "procedural": False, "road_pool": (), "survey_share": 1.0}),
-            }  # fmt: skip
+            # the task from its start, rewards −Δt (no shaping)
+            held_out = (
+                {**env_kwargs, "random_start": False, "road": "l218-like", "procedural": True}
+                if eval_road == "procedural"
+                else named_road_kwargs(env_kwargs, eval_road)
+            ) | {"qss_shaping": False}
             eval_vec = make_vec_env(1, seed=10_000 + seed, **held_out)
             if normalize:
                 eval_vec = VecNormalize(eval_vec, norm_obs=False, norm_reward=False, training=False)
@@ -240,6 +237,14 @@ def train(
             vec.close()
     replace_folder(folder, final)
     return final
+
+
+def named_road_kwargs(env_kwargs: dict[str, Any], road: str) -> dict[str, Any]:
+    """A run's env options (``env_kwargs``) on the named ``road`` from its start: no
+    random starts, no pool, the road through its own survey where the run's pool was seen
+    through surveys (``survey_share`` is a pool's)."""
+    return {**env_kwargs, "road": road, "random_start": False, "procedural": False, "road_pool": (),
+            "survey_share": 1.0}  # fmt: skip
 
 
 def _action_noise(std: Any, draws: int) -> dict[str, Any]:

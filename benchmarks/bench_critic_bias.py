@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from baselines.hyperparams import CLIP_REWARD
     from baselines.select import run_models
-    from baselines.train import env_kwargs_from_json, load_agent
+    from baselines.train import env_kwargs_from_json, load_agent, named_road_kwargs
     from descent_env.env import DescentEnv
 
     if args.scale_steps < 1:
@@ -117,14 +117,7 @@ def main(argv: list[str] | None = None) -> int:
             road = env_kwargs["road"]
         # the run's evaluation task, as its EvalCallback rode it (baselines.train), but on
         # the rewards the critics learned (shaped where the run's were: qss_shaping kept)
-        task = {
-            "road": road,
-            "random_start": False,
-            "procedural": False,
-            "road_pool": (),
-            "survey_share": 1.0,
-        }
-        env = DescentEnv(**{**env_kwargs, **task})
+        env = DescentEnv(**named_road_kwargs(env_kwargs, road))
         units = "VecNormalize-scaled" if normalized else "in s"
         print(f"{run} ({agent.meta['algo']}, γ {gamma}, rewards {units})")
         print(
