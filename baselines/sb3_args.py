@@ -7,7 +7,7 @@ and the value, not SB3's error mid-training (``n_critics = 0``: "optimizer got a
 parameter list") nor a run silently trained on nonsense (γ = 2, τ = 0, ``gradient_steps =
 0``, a layer of width 0 all train without a word from SB3). Also the ``"lin_X"`` schedule
 notation and the arguments descent adds to SB3's (``normalize_reward``, ``clip_reward``,
-``action_noise_std``).
+``action_noise_std``, ``critic_layer_norm``, TD3's ``clip_q_target``).
 
 Imports: :mod:`descent_env.errors` only (checking needs no SB3 class).
 """
@@ -191,6 +191,7 @@ _OFF_POLICY = _COMMON | {
     "gradient_steps": _gradient_steps,
     "n_steps": _int(1, 1_000),  # n-step returns
     "action_noise_std": lambda where, value: noise_std_start(value, where),
+    "critic_layer_norm": _bool,  # baselines.critics: LayerNorm in every hidden layer of the critics
 }
 #: per algorithm, the SB3 arguments descent passes and each one's check
 ARGUMENTS: dict[str, dict[str, Callable[[str, Any], None]]] = {
@@ -222,6 +223,7 @@ ARGUMENTS: dict[str, dict[str, Callable[[str, Any], None]]] = {
         "policy_delay": _int(1, 1_000),
         "target_policy_noise": _real(0.0, 10.0),
         "target_noise_clip": _real(0.0, 10.0),
+        "clip_q_target": _bool,  # baselines.critics: the target critics' values clipped at 0
     },
 }
 _SHARED_POLICY = {"share_features_extractor": _bool, "optimizer_kwargs": _adam}
@@ -261,8 +263,9 @@ _MAX_WEIGHTS = 50_000_000
 
 def check_sb3_kwargs(algo: str, kwargs: Any, where: str) -> None:
     """A ``ValueError`` naming ``where`` (and ``.<field>``) and the value unless ``kwargs``
-    holds only SB3 arguments of ``algo`` that descent knows (with ``normalize_reward``, ``clip_reward``, and
-    ``action_noise_std`` for SAC and TD3), each in its range; ``policy_kwargs`` likewise."""
+    holds only SB3 arguments of ``algo`` that descent knows (with ``normalize_reward``,
+    ``clip_reward``, ``action_noise_std`` and ``critic_layer_norm`` for SAC and TD3,
+    ``clip_q_target`` for TD3), each in its range; ``policy_kwargs`` likewise."""
     if algo not in ARGUMENTS:
         raise ValueError(f"{where}: algo {algo!r} is none of {', '.join(sorted(ARGUMENTS))}")
     if not isinstance(kwargs, dict):
@@ -314,4 +317,15 @@ def _check_size(algo: str, policy: dict[str, Any], where: str) -> None:
         raise ValueError(
             f"{where}.policy_kwargs: net_arch {arch!r} and {critics} critic(s) hold {weights:,} hidden "
             f"weights, more than {_MAX_WEIGHTS:,}"
+        )
+
+
+def check_sb3_with_env(kwargs: dict[str, Any], env: dict[str, Any], where: str) -> None:
+    """A ``ValueError`` naming ``where`` where an SB3 argument contradicts the env's options:
+    ``clip_q_target`` (targets at most 0, every return's bound when every reward is ≤ 0)
+    with ``qss_shaping`` (rewards above 0)."""
+    if kwargs.get("clip_q_target") is True and env.get("qss_shaping") is True:
+        raise ValueError(
+            f"{where}.clip_q_target: clips the targets at 0, the returns' bound when every reward is <= 0; "
+            "env.qss_shaping = true adds rewards above 0"
         )

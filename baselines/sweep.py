@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from baselines.hyperparams import ALGOS, algo_defaults
-from baselines.sb3_args import check_sb3_kwargs
+from baselines.sb3_args import check_sb3_kwargs, check_sb3_with_env
 from descent_env.bench.suite import DEFAULT_SUITE, SPLITS, TEST, TRAIN, tasks
 from descent_env.cli import package_version
 from descent_env.errors import check_known_fields, check_number
@@ -237,6 +237,7 @@ def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) ->
     if not isinstance(sb3, dict):
         raise ValueError(f"{where}.sb3: must be a table of {algo} arguments, got {sb3!r}")
     check_sb3_kwargs(algo, algo_defaults(algo)["kwargs"] | sb3, f"{where}.sb3")  # as train merges them
+    check_sb3_with_env(sb3, env, f"{where}.sb3")
     eval_road = spec.get("eval_road", "l218-like")
     if eval_road not in train_roads:
         raise ValueError(f"{where}.eval_road: {eval_road!r} is not a train task of {suite}")

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from baselines.hyperparams import CLIP_REWARD, VERSION, algo_defaults
-from baselines.sb3_args import check_sb3_kwargs, linear_start, noise_std_start
+from baselines.sb3_args import check_sb3_kwargs, check_sb3_with_env, linear_start, noise_std_start
 from baselines.vec_env import make_vec_env
 from descent_env.bench.evaluate import POLICY_ENV_FIELDS
 from descent_env.files import replace_folder, write_atomic
@@ -60,6 +60,20 @@ def env_kwargs_from_json(kwargs: dict[str, Any]) -> dict[str, Any]:
     if isinstance(out.get("rider"), dict):
         out["rider"] = RiderBike(**out["rider"]["RiderBike"])
     return {k: tuple(v) if isinstance(v, list) else v for k, v in out.items()}
+
+
+def _plain(value: Any) -> Any:
+    """``value`` with NumPy scalars and arrays as Python numbers and tuples (inside dicts,
+    lists and tuples too): a run's options go into its JSON meta, which takes no NumPy type."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.item() if value.ndim == 0 else tuple(_plain(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return type(value)(_plain(v) for v in value)
+    return value
 
 
 def schedule(value: Any, name: str = "value") -> Any:
@@ -103,8 +117,10 @@ def train(
     linearly to 0 over the run. ``overrides["normalize_reward"]``: False trains on the raw
     rewards (seconds) instead of the defaults' VecNormalize-scaled ones (every algorithm's
     default: True); ``overrides["clip_reward"]``: VecNormalize's clip of a scaled reward
-    (default :data:`CLIP_REWARD`, SB3's). ``optimum``: solve the training road's OCP for the learning curve's
-    line (and ``meta.json``).
+    (default :data:`CLIP_REWARD`, SB3's); ``overrides["critic_layer_norm"]`` (SAC, TD3): True
+    builds the critics of :mod:`baselines.critics` (LayerNorm in each hidden layer);
+    ``overrides["clip_q_target"]`` (TD3): True clips the target critics' values at 0.
+    ``optimum``: solve the training road's OCP for the learning curve's line (and ``meta.json``).
 
     Nothing is lost: the run is trained in a fresh folder beside ``out`` and moved into
     place only once its model is saved; an earlier run in ``out`` stays whole until then
@@ -113,14 +129,19 @@ def train(
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from baselines.critics import CRITIC_OPTIONS, policy_for
+
     spec = algo_defaults(algo)
-    kwargs = {**spec["kwargs"], **(overrides or {})}
+    kwargs = {**spec["kwargs"], **_plain(overrides or {})}
     check_sb3_kwargs(algo, kwargs, "train: sb3")
+    check_sb3_with_env(kwargs, env_kwargs or {}, "train: sb3")
     schedules = {k: schedule(kwargs[k], k) for k in ("learning_rate", "clip_range") if k in kwargs}
     n = int(n_envs or spec["n_envs"])
     noise_std = kwargs.pop("action_noise_std", None)
     normalize = kwargs.pop("normalize_reward", spec["normalize_reward"])
     clip_reward = kwargs.pop("clip_reward", CLIP_REWARD)
+    critics = {k: kwargs.pop(k, False) for k in CRITIC_OPTIONS}
+    policy, policy_extra = policy_for(algo, **critics)
     if timesteps < 1:
         raise ValueError(f"train: timesteps must be >= 1, got {timesteps}")
     noise = _action_noise(noise_std, draws=max(1, timesteps // n))  # a draw per rider per step
@@ -137,7 +158,7 @@ def train(
             "train nothing: the model stays random",
             stacklevel=2,
         )
-    env_kwargs = {"road": road, **(env_kwargs or {})}
+    env_kwargs = {"road": road, **_plain(env_kwargs or {})}
     final = Path(out)
     if final.exists() and not final.is_dir():
         raise FileExistsError(f"{final}: exists and is not a folder")
@@ -152,14 +173,9 @@ def train(
             )
         if algo == "ppo":  # a rollout of n_steps per rider; keep the batch a divisor of it
             kwargs["batch_size"] = min(kwargs["batch_size"], kwargs["n_steps"] * n)
-        model = algo_class(algo)(  # a copy: SB3's SAC adds use_sde to policy_kwargs, in place
-            "MlpPolicy",
-            vec,
-            seed=seed,
-            verbose=0,
-            device="cpu",
-            **(copy.deepcopy(kwargs) | schedules | noise),
-        )
+        model_kwargs = copy.deepcopy(kwargs) | schedules | noise  # a copy: SB3's SAC adds use_sde to
+        model_kwargs["policy_kwargs"] |= policy_extra  # policy_kwargs, in place
+        model = algo_class(algo)(policy, vec, seed=seed, verbose=0, device="cpu", **model_kwargs)
         formats = ["csv"]
         try:
             import tensorboard  # noqa: F401
@@ -204,6 +220,7 @@ def train(
             | ({} if noise_std is None else {"action_noise_std": noise_std})
             | {"normalize_reward": normalize}
             | ({"clip_reward": clip_reward} if normalize else {})
+            | {k: True for k, on in critics.items() if on}
             | {
                 "policy_kwargs": {
                     k: list(v) if isinstance(v, tuple) else v for k, v in kwargs["policy_kwargs"].items()
@@ -370,6 +387,7 @@ def _checked_meta(meta: dict[str, Any], where: Path) -> dict[str, Any]:
         if not isinstance(meta.get(key), dict):
             raise ValueError(f"{where}: {key} must be an object, got {type(meta.get(key)).__name__}")
     check_sb3_kwargs(meta["algo"], meta["sb3_kwargs"], f"{where}: sb3_kwargs")  # (plain JSON values only)
+    check_sb3_with_env(meta["sb3_kwargs"], meta["env_kwargs"], f"{where}: sb3_kwargs")
     scale = meta.get("action_scale_mps2")
     if not (
         isinstance(scale, list)
@@ -395,6 +413,8 @@ def _check_weights_zip(zip_path: Path) -> None:
 
 def _model_from_meta(meta: dict[str, Any]):
     """The run's algorithm and network, built from its meta (weights still random)."""
+    from baselines.critics import CRITIC_OPTIONS, policy_for
+
     kwargs = dict(meta["sb3_kwargs"])
     policy = dict(kwargs.pop("policy_kwargs", {}))
     if "net_arch" in policy:
@@ -406,13 +426,19 @@ def _model_from_meta(meta: dict[str, Any]):
     kwargs.pop("action_noise_std", None)  # exploration: not needed to act
     kwargs.pop("normalize_reward", None)  # the training env's wrapper: not needed to act
     kwargs.pop("clip_reward", None)
+    # the critics' layout (their weights are loaded) and the targets' clip
+    policy_class, extra = policy_for(meta["algo"], **{k: kwargs.pop(k, False) for k in CRITIC_OPTIONS})
     if "buffer_size" in kwargs:  # off-policy: no replay buffer is needed to act
         kwargs["buffer_size"] = 1
     algo = algo_class(meta["algo"])
     with warnings.catch_warnings():  # PPO's batch against n_steps × 1 placeholder env: no rollouts here
         warnings.filterwarnings("ignore", "You have specified a mini-batch size", UserWarning)
         return algo(
-            "MlpPolicy", _spaces_env(meta["observation_dim"]), device="cpu", policy_kwargs=policy, **kwargs
+            policy_class,
+            _spaces_env(meta["observation_dim"]),
+            device="cpu",
+            policy_kwargs=policy | extra,
+            **kwargs,
         )
 
 

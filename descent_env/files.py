@@ -12,10 +12,24 @@ from collections.abc import Iterator
 from pathlib import Path
 
 
+def _umask() -> int:
+    """The process's umask: Linux's /proc reads it; elsewhere os.umask (which can only be
+    read by setting it) set and restored."""
+    with contextlib.suppress(OSError, ValueError, StopIteration):
+        status = Path("/proc/self/status").read_text().splitlines()
+        return int(next(line for line in status if line.startswith("Umask:")).split()[1], 8)
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """A temporary path beside ``path`` to write to; renamed onto ``path`` when the block
-    ends without an error, removed otherwise (SIGINT and SIGTERM-as-exception included)."""
+    ends without an error, removed otherwise (SIGINT and SIGTERM-as-exception included).
+    The file gets the mode a plain ``open`` would give it (an existing file's, else 0666
+    less the umask), not ``mkstemp``'s owner-only 0600; a symlink at ``path`` is replaced
+    by the file (with its target's mode)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(
@@ -25,6 +39,11 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     tmp = Path(tmp)
     try:
         yield tmp
+        try:
+            mode = path.stat().st_mode & 0o777  # (not setuid/setgid/sticky: open() keeps none)
+        except FileNotFoundError:
+            mode = 0o666 & ~_umask()
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -43,8 +62,10 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
 
 def replace_folder(new: str | Path, final: str | Path) -> Path:
     """Move the complete folder ``new`` to ``final``, replacing a folder there whole: the
-    old one is renamed aside first and deleted only after the new one is in place."""
+    old one is renamed aside first and deleted only after the new one is in place. ``new``
+    gets the mode ``mkdir`` would give (0777 less the umask; ``mkdtemp``'s is 0700)."""
     new, final = Path(new), Path(final)
+    os.chmod(new, 0o777 & ~_umask())
     old = None
     if final.exists():
         old = final.with_name(f".{final.name}.old-{os.getpid()}")

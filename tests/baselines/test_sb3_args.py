@@ -1,4 +1,4 @@
-"""The SB3 arguments a run may set: every name is SB3's (or descent's own three), every bad
+"""The SB3 arguments a run may set: every name is SB3's (or descent's own five), every bad
 value is refused by field and value where it enters — train, descent train, a sweep file,
 a run's meta.json — before anything is built."""
 
@@ -14,7 +14,8 @@ from baselines.hyperparams import ALGOS, algo_defaults
 from baselines.sb3_args import ARGUMENTS, POLICY_ARGUMENTS, POLICY_CLASSES, REFUSED, check_sb3_kwargs
 from baselines.train import algo_class
 
-OURS = {"normalize_reward", "clip_reward", "action_noise_std"}  # baselines.train's, not SB3's
+#: baselines.train's, not SB3's
+OURS = {"normalize_reward", "clip_reward", "action_noise_std", "critic_layer_norm", "clip_q_target"}
 
 
 @pytest.mark.parametrize("algo", sorted(ALGOS))
@@ -61,6 +62,10 @@ def test_the_defaults_and_the_sweep_files_rows_pass() -> None:
         ),
         ("td3", {"gradient_steps": 0}, r"s\.gradient_steps: must lie in \[1, 10000\], got 0"),
         ("td3", {"policy_delay": 0}, r"s\.policy_delay: must lie in"),
+        ("td3", {"critic_layer_norm": 1}, r"s\.critic_layer_norm: must be true or false, got 1"),
+        ("ppo", {"critic_layer_norm": True}, r"s: unknown field\(s\) \['critic_layer_norm'\]"),
+        ("td3", {"clip_q_target": "yes"}, r"s\.clip_q_target: must be true or false, got 'yes'"),
+        ("sac", {"clip_q_target": True}, r"s: unknown field\(s\) \['clip_q_target'\]"),  # soft Q
         ("td3", {"target_policy_noise": -0.2}, r"s\.target_policy_noise: must lie in"),
         ("sac", {"learning_rate": -1e-3}, r"s\.learning_rate: must lie in \(0, 1\], got -0.001"),
         ("sac", {"learning_rate": "lin_0"}, r"s\.learning_rate: must lie in \(0, 1\], got 0.0"),
@@ -204,7 +209,14 @@ def test_good_values_of_each_kind_pass() -> None:
     check_sb3_kwargs("sac", {"use_sde": True, "sde_sample_freq": 4, "n_steps": 3, "batch_size": np.int64(64),
                              "policy_kwargs": sde}, "ok")  # fmt: skip
     check_sb3_kwargs(
-        "td3", {"action_noise_std": "lin_0.3", "train_freq": 8, "policy_kwargs": {"n_critics": 1}}, "ok"
+        "td3",
+        {
+            "action_noise_std": "lin_0.3",
+            "train_freq": 8,
+            "critic_layer_norm": True,
+            "policy_kwargs": {"n_critics": 1},
+        },
+        "ok",
     )
 
 
@@ -238,3 +250,21 @@ def test_a_searchs_draws_pass(algo) -> None:
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     for _ in range(50):
         check_sb3_kwargs(algo, SAMPLERS[algo](study.ask()), f"trial of {algo}")
+
+
+def test_clipped_targets_are_refused_with_shaped_rewards_by_train_and_a_sweep_row(tmp_path) -> None:
+    from baselines.sweep import load_sweep
+    from baselines.train import train
+
+    message = r"sb3\.clip_q_target: clips the targets at 0, .* env\.qss_shaping = true adds rewards above 0"
+    with pytest.raises(ValueError, match="train: " + message):
+        train("redebus", "td3", 100, 0, tmp_path / "run", env_kwargs={"qss_shaping": True},
+              overrides={"clip_q_target": True})  # fmt: skip
+    assert not (tmp_path / "run").exists()
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(
+        'split = "train"\nseeds = [0]\n[rows.t]\nalgo = "td3"\nroad = "l218-like"\ntimesteps = 1000\n'
+        "sb3 = { clip_q_target = true }\nenv = { qss_shaping = true }\n"
+    )
+    with pytest.raises(ValueError, match=r"rows\.t\." + message):
+        load_sweep(sweep)

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 from baselines.controllers import make_controller
 from baselines.train import load_agent, train
@@ -65,7 +66,76 @@ def test_off_policy_algorithms_train(tmp_path, algo) -> None:
         progress_bar=False,
         overrides={"learning_starts": 100, "buffer_size": 1000, "batch_size": 32},
     )
-    assert load_agent(path).meta["algo"] == algo
+    agent = load_agent(path)
+    assert agent.meta["algo"] == algo
+    assert not any(isinstance(m, torch.nn.LayerNorm) for m in agent.model.policy.modules())  # SB3's own
+
+
+def test_clipped_targets_bound_the_target_critics_alone_and_reload(tmp_path, monkeypatch) -> None:
+    import baselines.train as train_module
+
+    built, real = [], train_module.algo_class  # every model train and load_agent build
+
+    def spy(name):
+        def build(*args, **kwargs):
+            built.append(real(name)(*args, **kwargs))
+            return built[-1]
+
+        return build
+
+    monkeypatch.setattr(train_module, "algo_class", spy)
+    overrides = {"learning_starts": 100, "buffer_size": 1000, "batch_size": 32, "clip_q_target": True}
+    path = train("redebus", "td3", 300, 0, tmp_path, eval_road=None, n_envs=2, progress_bar=False,
+                 overrides=overrides)  # fmt: skip
+    assert built[0].critic_target.q_max == 0.0 and built[0].critic.q_max is None  # as it trained
+    policy = load_agent(path).model.policy
+    obs = torch.randn(64, policy.observation_space.shape[0])
+    actions = torch.rand(64, 2) * 2 - 1
+    with torch.no_grad():
+        for critic in (policy.critic, policy.critic_target):
+            for q_net in critic.q_networks:
+                q_net[-1].bias += 50.0  # every raw value above 0
+        raw = [q_net(torch.cat([obs, actions], dim=1)) for q_net in policy.critic_target.q_networks]
+        assert all((q > 0).all() for q in raw)
+        for q in policy.critic_target(obs, actions):  # the targets' critics: at most 0
+            assert torch.equal(q, torch.zeros_like(q))
+        for q, q_raw in zip(policy.critic(obs, actions), policy.critic.q_networks, strict=True):
+            assert torch.equal(q, q_raw(torch.cat([obs, actions], dim=1)))  # the critics: unclipped
+    assert load_agent(path).meta["sb3_kwargs"]["clip_q_target"] is True
+    meta = json.loads((path / "meta.json").read_text())
+    meta["env_kwargs"]["qss_shaping"] = True  # a meta.json that says it trained on shaped rewards
+    (path / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"meta\.json: sb3_kwargs\.clip_q_target: clips the targets at 0"):
+        load_agent(path)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_layer_normalised_critics_train_and_reload_with_their_trained_norms(tmp_path, algo) -> None:
+    overrides = {"learning_starts": 100, "buffer_size": 1000, "batch_size": 32, "critic_layer_norm": True}
+    overrides["policy_kwargs"] = {"net_arch": [32, 16], "n_critics": 3}
+    path = train("redebus", algo, 300, 0, tmp_path, eval_road=None, n_envs=2, progress_bar=False,
+                 overrides=overrides)  # fmt: skip
+    agent = load_agent(path)  # (exact_match: every saved tensor has its place, and every place a tensor)
+    assert agent.meta["sb3_kwargs"]["critic_layer_norm"] is True
+    policy = agent.model.policy
+    for critic in (policy.critic, policy.critic_target):
+        assert len(critic.q_networks) == 3
+        for q_net in critic.q_networks:  # Linear → LayerNorm → ReLU per hidden layer, a Linear out
+            kinds = [type(m).__name__ for m in q_net]
+            assert kinds == ["Linear", "LayerNorm", "ReLU"] * 2 + ["Linear"]
+            assert [m.normalized_shape for m in q_net if isinstance(m, torch.nn.LayerNorm)] == [(32,), (16,)]
+    trained = [m.weight for m in policy.critic.modules() if isinstance(m, torch.nn.LayerNorm)]
+    assert all(not torch.equal(w, torch.ones_like(w)) for w in trained)  # the norms' gains learned, loaded
+    assert not any(isinstance(m, torch.nn.LayerNorm) for m in policy.actor.modules())  # the actor is SB3's
+    # the critic normalises: Q is unchanged by any affine map of a hidden layer's input that
+    # LayerNorm removes (a scaling and shift of the first layer's outputs)
+    q_net = policy.critic.q_networks[0]
+    x = torch.randn(5, q_net[0].in_features)
+    with torch.no_grad():
+        h = q_net[0](x)
+        np.testing.assert_allclose(
+            q_net[1:](3.0 * h + 2.0).numpy(), q_net[1:](h).numpy(), rtol=1e-4, atol=1e-5
+        )
 
 
 def test_bad_models_and_algorithms(ppo_run, tmp_path) -> None:
@@ -227,3 +297,15 @@ def test_a_run_trained_through_surveys_on_a_share_of_its_pool_is_evaluated_on_a_
     assert np.load(path / "eval" / "evaluations.npz")["results"].size >= 1
     env = DescentEnv(**env_kwargs_from_json(road_task(path, "redebus")["env_kwargs"]))
     assert env.config.survey_noise_m == 2.0 and env.map_road is not env.road  # the road's own survey
+
+
+def test_numpy_numbers_in_a_runs_options_are_written_as_json_numbers(tmp_path) -> None:
+    env = {"stall_mps": np.float32(0.5), "mu_range": np.array([0.6, 0.8]), "survey_noise_m": np.array(0.0)}
+    sb3 = {"n_steps": np.int64(128), "batch_size": 64, "gamma": np.float32(0.99), "n_epochs": 1}
+    path = train("redebus", "ppo", 256, 0, tmp_path, env_kwargs=env, eval_road=None, n_envs=2,
+                 progress_bar=False, overrides=sb3, optimum=False)  # fmt: skip
+    meta = json.loads((path / "meta.json").read_text())
+    assert meta["env_kwargs"]["stall_mps"] == 0.5 and meta["env_kwargs"]["mu_range"] == [0.6, 0.8]
+    assert meta["env_kwargs"]["survey_noise_m"] == 0.0
+    assert meta["sb3_kwargs"]["n_steps"] == 128 and abs(meta["sb3_kwargs"]["gamma"] - 0.99) < 1e-7
+    assert load_agent(path).meta == meta

@@ -1,0 +1,49 @@
+"""Files written so that nothing is lost: the old file whole until the new one is complete,
+and the new one readable as a plain ``open`` would leave it."""
+
+from __future__ import annotations
+
+import os
+import stat
+from pathlib import Path
+
+import pytest
+
+from descent_env.files import atomic_path, replace_folder, write_atomic
+
+
+def _mode(path) -> int:
+    return stat.S_IMODE(os.stat(path).st_mode)
+
+
+def test_an_interrupted_write_leaves_the_old_file_whole_and_no_temporary(tmp_path) -> None:
+    path = write_atomic(tmp_path / "runs.csv", "old\n")
+    with pytest.raises(KeyboardInterrupt), atomic_path(path) as tmp:
+        tmp.write_text("half of the new")
+        raise KeyboardInterrupt
+    assert path.read_text() == "old\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["runs.csv"]
+
+
+def test_a_new_file_has_open_s_mode_and_a_rewritten_one_keeps_its_own(tmp_path) -> None:
+    umask = os.umask(0o027)
+    try:
+        plain = tmp_path / "plain.txt"
+        plain.write_text("x")  # what open() gives under this umask: 0640
+        new = write_atomic(tmp_path / "summary.md", "table\n")
+        assert _mode(new) == _mode(plain) == 0o640  # (mkstemp alone: 0600)
+    finally:
+        os.umask(umask)
+    os.chmod(new, 0o604)
+    write_atomic(new, b"table, again\n")
+    assert _mode(new) == 0o604 and new.read_text() == "table, again\n"
+
+
+def test_a_folder_moved_into_place_has_mkdir_s_mode(tmp_path) -> None:
+    import tempfile
+
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    new = Path(tempfile.mkdtemp(dir=tmp_path))  # 0700
+    final = replace_folder(new, tmp_path / "run")
+    assert _mode(final) == _mode(plain) != 0o700
