@@ -9,6 +9,7 @@ Shared by :class:`~descent_env.env.DescentEnv` (one rider) and
 from __future__ import annotations
 
 import numpy as np
+from scipy.integrate import cumulative_trapezoid
 
 from descent_env.env.config import LINE_INSET_M, LINE_MARGIN_MPS2, OBS_BOUND, EnvConfig
 from descent_env.envelope.query import Envelope
@@ -48,8 +49,7 @@ def qss_time(road: Road, envelope: Envelope, margin_mps2: float = 0.0) -> np.nda
     cached per road, rider and margin."""
 
     def build() -> np.ndarray:
-        pace = 1.0 / qss_speed(road, envelope, margin_mps2)
-        return np.concatenate([[0.0], np.cumsum(0.5 * (pace[1:] + pace[:-1]) * np.diff(road.s_m))])
+        return cumulative_trapezoid(1.0 / qss_speed(road, envelope, margin_mps2), road.s_m, initial=0.0)
 
     return derived(road, ("qss time", envelope.rider, margin_mps2), build)
 
