@@ -7,9 +7,10 @@ and the value, not SB3's error mid-training (``n_critics = 0``: "optimizer got a
 parameter list") nor a run silently trained on nonsense (γ = 2, τ = 0, ``gradient_steps =
 0``, a layer of width 0 all train without a word from SB3). Also the ``"lin_X"`` schedule
 notation and the arguments descent adds to SB3's (``normalize_reward``, ``clip_reward``,
-``action_noise_std``, ``critic_layer_norm``, TD3's ``clip_q_target``).
+``reward_scale_s``, ``action_noise_std``, ``critic_layer_norm``, TD3's ``clip_q_target``).
 
-Imports: :mod:`descent_env.errors` only (checking needs no SB3 class).
+Imports: :mod:`descent_env.errors` and :mod:`baselines.hyperparams` only (checking needs
+no SB3 class).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from collections.abc import Callable
 from itertools import pairwise
 from typing import Any
 
+from baselines.hyperparams import CLIP_REWARD
 from descent_env.errors import check_known_fields, check_number
 
 #: names that descent sets itself, or that would name a class or a place to write: refused
@@ -180,6 +182,10 @@ _COMMON = {
     # VecNormalize's clip of a scaled reward (SB3's 10): a crash's lump of up to −925 s is
     # 30-60 return scales; clipped at 10 it can cost less than riding (docs/BENCHMARK.md)
     "clip_reward": _real(1.0, 1e6),  # (a ride is ~ -5 units: below 1 a crash costs less than riding on)
+    # a fixed return scale (s) dividing every reward, for VecNormalize's running std of the
+    # discounted return, which moves with the policy (12.9 and 239.9 s under two runs' last
+    # checkpoints: docs/BENCHMARK.md)
+    "reward_scale_s": _real(1e-3, 1e6),
 }
 _SDE = {"use_sde": _bool, "sde_sample_freq": _int(-1, 1_000_000)}
 _OFF_POLICY = _COMMON | {
@@ -264,8 +270,9 @@ _MAX_WEIGHTS = 50_000_000
 def check_sb3_kwargs(algo: str, kwargs: Any, where: str) -> None:
     """A ``ValueError`` naming ``where`` (and ``.<field>``) and the value unless ``kwargs``
     holds only SB3 arguments of ``algo`` that descent knows (with ``normalize_reward``,
-    ``clip_reward``, ``action_noise_std`` and ``critic_layer_norm`` for SAC and TD3,
-    ``clip_q_target`` for TD3), each in its range; ``policy_kwargs`` likewise."""
+    ``clip_reward`` and ``reward_scale_s`` for every algorithm, ``action_noise_std`` and
+    ``critic_layer_norm`` for SAC and TD3, ``clip_q_target`` for TD3), each in its range;
+    ``policy_kwargs`` likewise."""
     if algo not in ARGUMENTS:
         raise ValueError(f"{where}: algo {algo!r} is none of {', '.join(sorted(ARGUMENTS))}")
     if not isinstance(kwargs, dict):
@@ -296,8 +303,17 @@ def check_sb3_kwargs(algo: str, kwargs: Any, where: str) -> None:
         idle = sorted(set(kwargs) & own) + sorted(f"policy_kwargs.{k}" for k in set(policy) & of_policy)
         if idle:
             raise ValueError(f"{where}.{idle[0]}: acts only with use_sde = true (SB3 ignores it otherwise)")
-    if "clip_reward" in kwargs and not kwargs.get("normalize_reward", True):
-        raise ValueError(f"{where}.clip_reward: clips the normalised rewards; normalize_reward is false")
+    for key in ("clip_reward", "reward_scale_s"):
+        if key in kwargs and not kwargs.get("normalize_reward", True):
+            raise ValueError(f"{where}.{key}: acts on the normalised rewards; normalize_reward is false")
+    if "reward_scale_s" in kwargs:  # a riding step (-0.1 … -1 s, 1 s at the stall speed) within the clip
+        clip = kwargs.get("clip_reward", CLIP_REWARD)
+        scale = kwargs["reward_scale_s"]
+        if scale * clip < 1.0:
+            raise ValueError(
+                f"{where}.reward_scale_s: {scale!r} s times clip_reward {clip!r} is below 1 s: a riding "
+                "step's reward would be clipped, every step alike"
+            )
     _check_size(algo, policy, where)
     if "buffer_size" in kwargs and "batch_size" in kwargs and kwargs["buffer_size"] < kwargs["batch_size"]:
         batch, size = kwargs["batch_size"], kwargs["buffer_size"]

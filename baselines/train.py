@@ -117,7 +117,9 @@ def train(
     linearly to 0 over the run. ``overrides["normalize_reward"]``: False trains on the raw
     rewards (seconds) instead of the defaults' VecNormalize-scaled ones (every algorithm's
     default: True); ``overrides["clip_reward"]``: VecNormalize's clip of a scaled reward
-    (default :data:`CLIP_REWARD`, SB3's); ``overrides["critic_layer_norm"]`` (SAC, TD3): True
+    (default :data:`CLIP_REWARD`, SB3's); ``overrides["reward_scale_s"]``: every reward
+    divided by this fixed scale (seconds) instead of VecNormalize's running std of the
+    discounted return, then clipped as above; ``overrides["critic_layer_norm"]`` (SAC, TD3): True
     builds the critics of :mod:`baselines.critics` (LayerNorm in each hidden layer);
     ``overrides["clip_q_target"]`` (TD3): True clips the target critics' values at 0.
     ``optimum``: solve the training road's OCP for the learning curve's line (and ``meta.json``).
@@ -140,6 +142,7 @@ def train(
     noise_std = kwargs.pop("action_noise_std", None)
     normalize = kwargs.pop("normalize_reward", spec["normalize_reward"])
     clip_reward = kwargs.pop("clip_reward", CLIP_REWARD)
+    reward_scale = kwargs.pop("reward_scale_s", None)
     critics = {k: kwargs.pop(k, False) for k in CRITIC_OPTIONS}
     policy, policy_extra = policy_for(algo, **critics)
     if timesteps < 1:
@@ -171,6 +174,9 @@ def train(
             vec = VecNormalize(
                 vec, norm_obs=False, norm_reward=True, gamma=kwargs["gamma"], clip_reward=clip_reward
             )
+            if reward_scale is not None:  # every reward over a fixed scale: no running statistics
+                vec.ret_rms.var = np.full_like(vec.ret_rms.var, reward_scale**2 - vec.epsilon)
+                vec.training = False
         if algo == "ppo":  # a rollout of n_steps per rider; keep the batch a divisor of it
             kwargs["batch_size"] = min(kwargs["batch_size"], kwargs["n_steps"] * n)
         model_kwargs = copy.deepcopy(kwargs) | schedules | noise  # a copy: SB3's SAC adds use_sde to
@@ -220,6 +226,7 @@ def train(
             | ({} if noise_std is None else {"action_noise_std": noise_std})
             | {"normalize_reward": normalize}
             | ({"clip_reward": clip_reward} if normalize else {})
+            | ({} if reward_scale is None else {"reward_scale_s": reward_scale})
             | {k: True for k, on in critics.items() if on}
             | {
                 "policy_kwargs": {
@@ -426,6 +433,7 @@ def _model_from_meta(meta: dict[str, Any]):
     kwargs.pop("action_noise_std", None)  # exploration: not needed to act
     kwargs.pop("normalize_reward", None)  # the training env's wrapper: not needed to act
     kwargs.pop("clip_reward", None)
+    kwargs.pop("reward_scale_s", None)
     # the critics' layout (their weights are loaded) and the targets' clip
     policy_class, extra = policy_for(meta["algo"], **{k: kwargs.pop(k, False) for k in CRITIC_OPTIONS})
     if "buffer_size" in kwargs:  # off-policy: no replay buffer is needed to act

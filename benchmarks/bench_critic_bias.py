@@ -7,7 +7,8 @@ seconds, no bootstrap at a termination) and the critics' value of the action tak
 A critic that has learnt the time still to go rises with G along the ride (G climbs to 0
 at the finish): the printed correlation of Q with G is near +1. Its units are the rewards'
 (seconds with ``normalize_reward = false``; divided by VecNormalize's running return
-scale otherwise, a scale the run does not store, hence the correlation, which needs none).
+scale otherwise, a scale the run does not store unless it trained on a fixed one,
+``reward_scale_s``; hence the correlation, which needs none).
 SAC's soft Q also holds the entropy bonus still to come; TD3's holds none. Positive values
 are overestimation for TD3 (every reward is negative). Also what the actor asks along that
 ride: the share of steps whose lateral action is saturated (|a_y| ≥ 0.98 of its scale) and
@@ -132,9 +133,14 @@ def main(argv: list[str] | None = None) -> int:
         if normalized:
             clip = float(agent.meta["sb3_kwargs"].get("clip_reward", CLIP_REWARD))
             scaled = return_scale(model, env_kwargs, gamma, clip, args.scale_steps)
-            print(f"VecNormalize's return scale under the last checkpoint's policy: {scaled['scale_s']:.1f} "
-                  f"s; a riding step's reward in the critic's units {scaled['step_reward']:.4f} (a crash's: "
-                  f"clipped at -{clip:g})")  # fmt: skip
+            fixed = agent.meta["sb3_kwargs"].get("reward_scale_s")
+            trained = "" if fixed is None else f" (the run trained on a fixed scale of {fixed:g} s)"
+            print(f"VecNormalize's return scale under the last checkpoint's policy: {scaled['scale_s']:.1f} s"
+                  + trained)  # fmt: skip
+            step = scaled["step_reward"] * scaled["scale_s"] / (fixed or scaled["scale_s"])
+            print(
+                f"a riding step's reward in the critic's units {step:.4f} (a crash's: clipped at -{clip:g})"
+            )
     return 0
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.integrate import cumulative_trapezoid
 
 from descent_env.envelope.query import Envelope
 from descent_env.physics.dynamics import path_forces
@@ -91,7 +92,7 @@ def rider_profile(
     velocity = lowpass(t_all, xy, fit.speed_wavelength_s).derivative()
     t_fine = np.linspace(*t_gate, max(int(20 * np.ptp(t_gate)), 50))
     speed = np.hypot(*velocity(t_fine).T)
-    d = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t_fine))])
+    d = cumulative_trapezoid(speed, t_fine, initial=0.0)
     s_fine = s_m[0] + (s_m[-1] - s_m[0]) * d / d[-1]  # the share of the run ridden, as s
     t = np.interp(s_m, s_fine, t_fine)
     v = np.interp(t, t_fine, speed)

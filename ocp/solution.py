@@ -9,6 +9,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.integrate import cumulative_trapezoid
 
 from descent_env.envelope.query import Envelope
 from descent_env.files import atomic_path, write_atomic
@@ -95,7 +96,7 @@ class Solution:
     ) -> Solution:
         oz = road.interp(s_m, "omega_z")
         inv = 1.0 / s_dot(v_mps, chi_rad, n_m, road.interp(s_m, "omega_x"), oz)
-        t = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(s_m) * (inv[1:] + inv[:-1]))])
+        t = cumulative_trapezoid(inv, s_m, initial=0.0)
         world = road.world(s_m, n_m)
         loads = Loads.at(road, s_m, n_m, chi_rad, v_mps)
         usage = envelope.usage(ax_mps2, ay_mps2, loads, margin_mps2)

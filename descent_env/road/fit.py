@@ -362,7 +362,7 @@ def _arc_length_table(
     m = max(int(np.ceil(u_hi / (spacing_m / 8))), 16) + 1
     u_fine = np.linspace(0.0, u_hi, m)
     speed = np.linalg.norm(_derivative(f_xy, f_z, u_fine, 1), axis=1)
-    return u_fine, np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(u_fine))])
+    return u_fine, cumulative_trapezoid(speed, u_fine, initial=0.0)
 
 
 def _foot_parameters(

@@ -15,7 +15,14 @@ from baselines.sb3_args import ARGUMENTS, POLICY_ARGUMENTS, POLICY_CLASSES, REFU
 from baselines.train import algo_class
 
 #: baselines.train's, not SB3's
-OURS = {"normalize_reward", "clip_reward", "action_noise_std", "critic_layer_norm", "clip_q_target"}
+OURS = {
+    "normalize_reward",
+    "clip_reward",
+    "reward_scale_s",
+    "action_noise_std",
+    "critic_layer_norm",
+    "clip_q_target",
+}
 
 
 @pytest.mark.parametrize("algo", sorted(ALGOS))
@@ -102,8 +109,28 @@ def test_the_defaults_and_the_sweep_files_rows_pass() -> None:
         (
             "sac",
             {"clip_reward": 100.0, "normalize_reward": False},
-            r"s\.clip_reward: clips the normalised rewards; normalize_reward is false",
+            r"s\.clip_reward: acts on the normalised rewards; normalize_reward is false",
         ),
+        (
+            "td3",
+            {"reward_scale_s": 15.0, "normalize_reward": False},
+            r"s\.reward_scale_s: acts on the normalised rewards; normalize_reward is false",
+        ),
+        (
+            "sac",
+            {"reward_scale_s": 0.05},
+            r"s\.reward_scale_s: 0\.05 s times clip_reward 10\.0 is below 1 s: a riding step's reward",
+        ),
+        (
+            "td3",
+            {"reward_scale_s": 0.5, "clip_reward": 1.5},
+            r"s\.reward_scale_s: 0\.5 s times clip_reward 1\.5",
+        ),
+        ("td3", {"reward_scale_s": 0.0}, r"s\.reward_scale_s: must lie in \[0.001, 1e\+06\], got 0.0"),
+        ("sac", {"reward_scale_s": -15}, r"s\.reward_scale_s: must lie in \[0.001, 1e\+06\], got -15"),
+        ("ppo", {"reward_scale_s": float("nan")}, r"s\.reward_scale_s: must be a finite number, got nan"),
+        ("ppo", {"reward_scale_s": float("inf")}, r"s\.reward_scale_s: must be a finite number, got inf"),
+        ("td3", {"reward_scale_s": [15.0]}, r"s\.reward_scale_s: must be a finite number, got \[15.0\]"),
         ("sac", {"action_noise_std": 0.0}, r"s\.action_noise_std: must lie in \(0, 2\], got 0.0"),
         ("ppo", {"action_noise_std": 0.1}, r"s\.action_noise_std: is for SAC and TD3"),
         ("td3", {"ent_coef": 0.1}, r"s: unknown field\(s\) \['ent_coef'\]"),

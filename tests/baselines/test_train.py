@@ -71,19 +71,25 @@ def test_off_policy_algorithms_train(tmp_path, algo) -> None:
     assert not any(isinstance(m, torch.nn.LayerNorm) for m in agent.model.policy.modules())  # SB3's own
 
 
-def test_clipped_targets_bound_the_target_critics_alone_and_reload(tmp_path, monkeypatch) -> None:
+@pytest.fixture
+def built(monkeypatch) -> list:
+    """Every model ``train`` and ``load_agent`` build, in order (a spy on ``algo_class``)."""
     import baselines.train as train_module
 
-    built, real = [], train_module.algo_class  # every model train and load_agent build
+    models, real = [], train_module.algo_class
 
     def spy(name):
         def build(*args, **kwargs):
-            built.append(real(name)(*args, **kwargs))
-            return built[-1]
+            models.append(real(name)(*args, **kwargs))
+            return models[-1]
 
         return build
 
     monkeypatch.setattr(train_module, "algo_class", spy)
+    return models
+
+
+def test_clipped_targets_bound_the_target_critics_alone_and_reload(tmp_path, built) -> None:
     overrides = {"learning_starts": 100, "buffer_size": 1000, "batch_size": 32, "clip_q_target": True}
     path = train("redebus", "td3", 300, 0, tmp_path, eval_road=None, n_envs=2, progress_bar=False,
                  overrides=overrides)  # fmt: skip
@@ -107,6 +113,23 @@ def test_clipped_targets_bound_the_target_critics_alone_and_reload(tmp_path, mon
     (path / "meta.json").write_text(json.dumps(meta))
     with pytest.raises(ValueError, match=r"meta\.json: sb3_kwargs\.clip_q_target: clips the targets at 0"):
         load_agent(path)
+
+
+def test_a_fixed_reward_scale_divides_every_reward_by_it_through_the_run(tmp_path, built) -> None:
+    overrides = {"learning_starts": 100, "buffer_size": 1000, "batch_size": 32, "reward_scale_s": 0.4,
+                 "clip_reward": 3.0}  # fmt: skip
+    path = train("redebus", "td3", 300, 0, tmp_path, eval_road=None, n_envs=2, progress_bar=False,
+                 overrides=overrides)  # fmt: skip
+    model = built[0]
+    buffer, vec = model.replay_buffer, model.get_vec_normalize_env()
+    raw = buffer.rewards[: buffer.pos].ravel()  # the env's rewards, seconds (SB3 stores them unscaled)
+    assert len(raw) == 300 and (raw < 0).all() and (raw < -1.2).any()  # a crash's, beyond the clip's 1.2 s
+    inside = raw > -1.2
+    assert inside.sum() > 100  # riding steps, scaled and not clipped
+    expected = np.clip(raw.astype(np.float64) / 0.4, -3.0, 3.0)  # float32 rewards: float32's precision
+    np.testing.assert_allclose(vec.normalize_reward(raw), expected, rtol=1e-6)
+    assert json.loads((path / "meta.json").read_text())["sb3_kwargs"]["reward_scale_s"] == 0.4
+    load_agent(path)  # the option is the training env's alone
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])
