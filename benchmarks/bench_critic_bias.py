@@ -63,7 +63,7 @@ def ride_values(model, env, gamma: float) -> dict:
 def return_scale(model, env_kwargs: dict, gamma: float, clip: float, vector_steps: int) -> dict:
     """VecNormalize's return scale (the running std of the discounted return that divides
     the rewards) as ``model``'s stochastic policy builds it from random starts, 4 riders,
-    and a step's reward divided by it (a run does not store its own scale)."""
+    and a riding step's mean reward in seconds (a run does not store its own scale)."""
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -79,7 +79,7 @@ def return_scale(model, env_kwargs: dict, gamma: float, clip: float, vector_step
         raw = vec.get_original_reward()
         steps.extend(raw[raw > -5.0])  # a riding step's reward (−Δt, shaped where trained so), not a crash's
     scale = float(np.sqrt(vec.ret_rms.var + vec.epsilon))
-    return {"scale_s": scale, "step_reward": float(np.mean(steps)) / scale}
+    return {"scale_s": scale, "step_s": float(np.mean(steps))}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
             trained = "" if fixed is None else f" (the run trained on a fixed scale of {fixed:g} s)"
             print(f"VecNormalize's return scale under the last checkpoint's policy: {scaled['scale_s']:.1f} s"
                   + trained)  # fmt: skip
-            step = scaled["step_reward"] * scaled["scale_s"] / (fixed or scaled["scale_s"])
+            step = scaled["step_s"] / (fixed or scaled["scale_s"])  # over the scale the critics learned on
             print(
                 f"a riding step's reward in the critic's units {step:.4f} (a crash's: clipped at -{clip:g})"
             )
