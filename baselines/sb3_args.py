@@ -21,7 +21,7 @@ from collections.abc import Callable
 from itertools import pairwise
 from typing import Any
 
-from baselines.hyperparams import CLIP_REWARD
+from baselines.hyperparams import ALGOS, CLIP_REWARD, algo_defaults
 from descent_env.errors import check_known_fields, check_number
 
 #: names that descent sets itself, or that would name a class or a place to write: refused
@@ -267,6 +267,16 @@ _ONLY_WITH_SDE = {
 _MAX_WEIGHTS = 50_000_000
 
 
+def with_defaults(algo: str, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``kwargs`` over what a run of ``algo`` is trained with where they are silent: the
+    algorithm's tuned SB3 arguments (:mod:`baselines.hyperparams`; merged shallowly, as
+    ``train`` merges them) and descent's own options' defaults (``normalize_reward``,
+    ``clip_reward``, the critic options off). SB3's own defaults are not filled in."""
+    own = {"normalize_reward": ALGOS[algo]["normalize_reward"], "clip_reward": CLIP_REWARD}
+    own |= {k: False for k in ("critic_layer_norm", "clip_q_target") if k in ARGUMENTS[algo]}
+    return own | algo_defaults(algo)["kwargs"] | kwargs  # (a copy: the defaults stay as they are)
+
+
 def check_sb3_kwargs(algo: str, kwargs: Any, where: str) -> None:
     """A ``ValueError`` naming ``where`` (and ``.<field>``) and the value unless ``kwargs``
     holds only SB3 arguments of ``algo`` that descent knows (with ``normalize_reward``,
@@ -304,7 +314,7 @@ def check_sb3_kwargs(algo: str, kwargs: Any, where: str) -> None:
         if idle:
             raise ValueError(f"{where}.{idle[0]}: acts only with use_sde = true (SB3 ignores it otherwise)")
     for key in ("clip_reward", "reward_scale_s"):
-        if key in kwargs and not kwargs.get("normalize_reward", True):
+        if key in kwargs and not kwargs.get("normalize_reward", ALGOS[algo]["normalize_reward"]):
             raise ValueError(f"{where}.{key}: acts on the normalised rewards; normalize_reward is false")
     if "reward_scale_s" in kwargs:  # a riding step (-0.1 … -1 s, 1 s at the stall speed) within the clip
         clip = kwargs.get("clip_reward", CLIP_REWARD)

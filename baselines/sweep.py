@@ -27,9 +27,10 @@ The file::
 
 A row may also set ``eval_road``, ``eval_steps``, ``eval_episodes`` and ``model``. Run folders go to
 ``OUT/<row>/s<seed>``; each finished run writes ``sweep_run.json`` there, and a sweep
-run again reuses every run whose training settings are unchanged (re-scoring it when only
-the scoring or the package's version changed) and refuses one trained with other settings;
-:meth:`Sweep.only` keeps some of the rows. The table:
+run again reuses every run whose training settings are unchanged (a default of descent's
+written out or left out alike; re-scoring it when only the scoring or the package's version
+changed) and refuses one trained with other settings; :meth:`Sweep.only` keeps some of the
+rows. The table:
 ``OUT/sweep.json``, ``OUT/runs.csv``, ``OUT/summary.md``, ``OUT/learning_curves.png``.
 """
 
@@ -51,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from baselines.hyperparams import ALGOS, algo_defaults
-from baselines.sb3_args import check_sb3_kwargs, check_sb3_with_env
+from baselines.sb3_args import check_sb3_kwargs, check_sb3_with_env, with_defaults
 from descent_env.bench.suite import DEFAULT_SUITE, SPLITS, TEST, TRAIN, tasks
 from descent_env.cli import package_version
 from descent_env.errors import check_known_fields, check_number
@@ -276,7 +277,7 @@ def sweep_job(job: dict[str, Any]) -> dict[str, Any]:
 
         torch.set_num_threads(max(1, int(job.get("threads", 1))))
         old = _previous(folder)
-        if old is None or old["training"] != training:
+        if old is None or _as_trained(old["training"]) != _as_trained(training):
             _train(training, folder)
         elif old.get("scoring") == scoring:
             return old
@@ -292,6 +293,26 @@ def sweep_job(job: dict[str, Any]) -> dict[str, Any]:
     print(f"sweep: {job['row']} seed {training['seed']}: mean score {record['mean_score']:.3f}, "
           f"finished {record['finish_rate']:.0%}", file=sys.stderr, flush=True)  # fmt: skip
     return record
+
+
+def _as_trained(training: dict[str, Any]) -> dict[str, Any]:
+    """A run's training record with what ``train`` fills in where the row is silent (the
+    SB3 arguments of :func:`baselines.sb3_args.with_defaults`, the algorithm's ``n_envs``,
+    EnvConfig's fields), so that a row writing one of those defaults out is the same run as
+    one that leaves it out. The defaults are this release's: a run trained under other ones
+    (``hyperparams.VERSION``) is refused when it is loaded, not here."""
+    from descent_env.env import EnvConfig
+
+    spec = ALGOS.get(str(training.get("algo"))) if isinstance(training, dict) else None
+    if spec is None:  # (no such record is written; compared as it is)
+        return training
+    env = {f.name: f.default for f in dataclasses.fields(EnvConfig) if f.name not in _TASK_FIELDS}
+    env = json.loads(json.dumps({k: v for k, v in env.items() if v is not dataclasses.MISSING}))
+    return training | {
+        "sb3": with_defaults(training["algo"], training.get("sb3") or {}),
+        "env": env | (training.get("env") or {}),
+        "n_envs": training.get("n_envs") or spec["n_envs"],
+    }
 
 
 def _previous(folder: Path) -> dict[str, Any] | None:
@@ -346,8 +367,8 @@ def check_folders(sweep: Sweep, out: Path) -> None:
     """Refuse, before anything runs, a run folder that holds a run trained otherwise."""
     for job in sweep.jobs(out):
         old = _previous(Path(job["folder"]))
-        if old is not None and old["training"] != job["training"]:
-            changed = sorted(k for k in job["training"] if old["training"].get(k) != job["training"][k])
+        if old is not None and (was := _as_trained(old["training"])) != (now := _as_trained(job["training"])):
+            changed = sorted(k for k in set(was) | set(now) if was.get(k) != now.get(k))
             raise ValueError(
                 f"{job['folder']}: holds a run trained with other {', '.join(changed)}; "
                 "remove it or give another --out (nothing is replaced)"

@@ -11,16 +11,25 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+#: where Linux states the process's umask
+_STATUS = Path("/proc/self/status")
 
-def _umask() -> int:
-    """The process's umask: Linux's /proc reads it; elsewhere os.umask (which can only be
-    read by setting it) set and restored."""
+
+def _umask(folder: Path) -> int:
+    """The process's umask: Linux's /proc states it; elsewhere read off a folder made in
+    ``folder`` (where the file goes, so known to be writable) with mode 0777 — ``mkdir``
+    applies the umask — not by ``os.umask``, which reads it only by setting it: a window in
+    which another thread's files get the wrong mode."""
     with contextlib.suppress(OSError, ValueError, StopIteration):
-        status = Path("/proc/self/status").read_text().splitlines()
+        status = _STATUS.read_text().splitlines()
         return int(next(line for line in status if line.startswith("Umask:")).split()[1], 8)
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
+    parent = Path(tempfile.mkdtemp(prefix=".umask.", dir=folder))
+    try:
+        probe = parent / "probe"
+        probe.mkdir(0o777)
+        return 0o777 & ~probe.stat().st_mode
+    finally:
+        shutil.rmtree(parent, ignore_errors=True)
 
 
 @contextlib.contextmanager
@@ -42,7 +51,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         try:
             mode = path.stat().st_mode & 0o777  # (not setuid/setgid/sticky: open() keeps none)
         except FileNotFoundError:
-            mode = 0o666 & ~_umask()
+            mode = 0o666 & ~_umask(path.parent)
         os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
@@ -65,7 +74,7 @@ def replace_folder(new: str | Path, final: str | Path) -> Path:
     old one is renamed aside first and deleted only after the new one is in place. ``new``
     gets the mode ``mkdir`` would give (0777 less the umask; ``mkdtemp``'s is 0700)."""
     new, final = Path(new), Path(final)
-    os.chmod(new, 0o777 & ~_umask())
+    os.chmod(new, 0o777 & ~_umask(new.parent))
     old = None
     if final.exists():
         old = final.with_name(f".{final.name}.old-{os.getpid()}")

@@ -225,6 +225,14 @@ def test_a_bad_sb3_argument_is_refused_by_field_and_value(algo, kwargs, message)
         check_sb3_kwargs(algo, kwargs, "rows.s")
 
 
+def test_a_normalised_rewards_option_is_checked_against_the_algorithms_own_default(monkeypatch) -> None:
+    check_sb3_kwargs("td3", {"clip_reward": 100.0}, "ok")  # TD3 normalises by default
+    monkeypatch.setitem(ALGOS["td3"], "normalize_reward", False)
+    with pytest.raises(ValueError, match=r"s\.clip_reward: acts on the normalised rewards"):
+        check_sb3_kwargs("td3", {"clip_reward": 100.0}, "rows.s")
+    check_sb3_kwargs("td3", {"clip_reward": 100.0, "normalize_reward": True}, "ok")
+
+
 def test_good_values_of_each_kind_pass() -> None:
     sac_net = {"net_arch": {"pi": [64], "qf": [64, 64]}, "n_critics": 10}
     check_sb3_kwargs("sac", {"ent_coef": "auto_0.1", "target_entropy": -3.0, "gradient_steps": -1,

@@ -178,10 +178,47 @@ def test_a_sweep_again_reuses_its_runs_rescores_them_and_refuses_other_settings(
     assert (
         json.loads(record.read_text())["scoring"]["descent"] != "0.0.1" and model.stat().st_mtime_ns == stamp
     )
+    # a row that writes defaults out (PPO's γ, EnvConfig's random_start) is the same run
+    explicit = TINY.replace('"redebus", "redebus-mu80"', '"redebus-mu80"').replace(
+        "n_epochs = 2 }", "n_epochs = 2, gamma = 0.995 }"
+    )
+    explicit = explicit.replace("procedural_pool = 4 }", "procedural_pool = 4, random_start = false }")
+    assert (
+        run_sweep(load_sweep(_file(tmp_path, explicit)), out, LocalExecutor(1))["runs"][0]["tasks"]
+        == rescored["runs"][0]["tasks"]
+    )
+    assert model.stat().st_mtime_ns == stamp
     longer = load_sweep(_file(tmp_path, TINY.replace("timesteps = 512", "timesteps = 1024")))
     with pytest.raises(ValueError, match="holds a run trained with other timesteps"):
         run_sweep(longer, out, LocalExecutor(1))
     assert model.stat().st_mtime_ns == stamp
+
+
+def test_a_default_written_out_is_the_same_training_as_one_left_out() -> None:
+    from baselines.sweep import _as_trained
+
+    base = {"algo": "td3", "road": "procedural", "timesteps": 512, "sb3": {}, "env": {}, "n_envs": None}
+    for same in (
+        {
+            "sb3": {
+                "clip_reward": 10.0,
+                "critic_layer_norm": False,
+                "clip_q_target": False,
+                "learning_starts": 5000,
+            }
+        },
+        {"env": {"preview_m": list(range(0, 151, 10)), "max_steps": None, "road_pool": [], "ds_m": 2}},
+        {"n_envs": 4},
+    ):
+        assert _as_trained(base | same) == _as_trained(base), same
+    for other in (
+        {"sb3": {"clip_reward": 100.0}},
+        {"sb3": {"policy_kwargs": {"net_arch": [64, 64]}}},
+        {"env": {"preview_m": [0, 10]}},
+        {"n_envs": 8},
+        {"algo": "sac"},
+    ):
+        assert _as_trained(base | other) != _as_trained(base), other
 
 
 @pytest.mark.ray

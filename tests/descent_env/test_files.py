@@ -39,6 +39,20 @@ def test_a_new_file_has_open_s_mode_and_a_rewritten_one_keeps_its_own(tmp_path) 
     assert _mode(new) == 0o604 and new.read_text() == "table, again\n"
 
 
+def test_without_proc_the_umask_is_read_without_setting_it(tmp_path, monkeypatch) -> None:
+    import descent_env.files as files
+
+    set_umask = os.umask
+    monkeypatch.setattr(files, "_STATUS", tmp_path / "no-proc")
+    monkeypatch.setattr(os, "umask", None)  # (set and restored, it is not thread-safe)
+    umask = set_umask(0o027)
+    try:
+        assert files._umask(tmp_path) == 0o027
+        assert list(tmp_path.iterdir()) == []  # (its probe removed)
+    finally:
+        set_umask(umask)
+
+
 def test_a_folder_moved_into_place_has_mkdir_s_mode(tmp_path) -> None:
     import tempfile
 
