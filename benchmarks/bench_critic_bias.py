@@ -82,6 +82,31 @@ def return_scale(model, env_kwargs: dict, gamma: float, clip: float, vector_step
     return {"scale_s": scale, "step_s": float(np.mean(steps))}
 
 
+def checkpoints(run: Path) -> list[tuple[int, Path]]:
+    """(steps, path) of each checkpoint of ``run`` (not its final model.zip, the last
+    checkpoint's twin); a ``FileNotFoundError`` naming the folder when it has none."""
+    from baselines.select import run_models
+
+    found = [(steps, path) for steps, path in run_models(run) if path.parent.name == "checkpoints"]
+    if not found:
+        raise FileNotFoundError(f"{run}: no checkpoints/model_*_steps.zip")
+    return found
+
+
+def eval_env(meta: dict):
+    """The run's evaluation task as its EvalCallback rode it (baselines.train), on the
+    rewards its critics learned (shaped where the run's were: qss_shaping kept): the env,
+    the run's env options and the road."""
+    from baselines.train import env_kwargs_from_json, named_road_kwargs
+    from descent_env.env import DescentEnv
+
+    env_kwargs = env_kwargs_from_json(meta["env_kwargs"])
+    road = meta.get("eval_road")
+    if road in (None, "procedural"):  # a run evaluated on random roads: its training road
+        road = env_kwargs["road"]
+    return DescentEnv(**named_road_kwargs(env_kwargs, road)), env_kwargs, road
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("runs", type=Path, nargs="+", help="SAC or TD3 run folders (with checkpoints/)")
@@ -90,19 +115,15 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     from baselines.hyperparams import CLIP_REWARD
-    from baselines.select import run_models
-    from baselines.train import env_kwargs_from_json, load_agent, named_road_kwargs
-    from descent_env.env import DescentEnv
+    from baselines.train import load_agent
 
     if args.scale_steps < 1:
         print(f"--scale-steps: at least 1, got {args.scale_steps}", file=sys.stderr)
         return 2
     torch.set_num_threads(1)
     for run in args.runs:
-        try:  # the checkpoints, not the final model.zip (the last checkpoint's twin)
-            found = [(steps, path) for steps, path in run_models(run) if path.parent.name == "checkpoints"]
-            if not found:
-                raise FileNotFoundError(f"{run}: no checkpoints/model_*_steps.zip")
+        try:
+            found = checkpoints(run)
             agent = load_agent(found[0][1])
         except (OSError, ValueError) as e:  # a missing or malformed meta.json, a zip that is not a model
             print(e, file=sys.stderr)  # (each names the file)
@@ -112,13 +133,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         gamma = float(agent.meta["sb3_kwargs"].get("gamma", 0.99))
         normalized = agent.meta["sb3_kwargs"].get("normalize_reward", True)
-        env_kwargs = env_kwargs_from_json(agent.meta["env_kwargs"])
-        road = agent.meta.get("eval_road")
-        if road in (None, "procedural"):  # a run evaluated on random roads: its training road
-            road = env_kwargs["road"]
-        # the run's evaluation task, as its EvalCallback rode it (baselines.train), but on
-        # the rewards the critics learned (shaped where the run's were: qss_shaping kept)
-        env = DescentEnv(**named_road_kwargs(env_kwargs, road))
+        env, env_kwargs, _ = eval_env(agent.meta)
         units = "VecNormalize-scaled" if normalized else "in s"
         print(f"{run} ({agent.meta['algo']}, γ {gamma}, rewards {units})")
         print(
