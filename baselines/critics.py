@@ -27,9 +27,6 @@ from stable_baselines3.sac.policies import SACPolicy
 from stable_baselines3.td3.policies import TD3Policy
 from torch import nn
 
-#: the sb3 options of a run that this module reads (each true or false)
-CRITIC_OPTIONS = ("critic_layer_norm", "clip_q_target")
-
 
 class Critic(ContinuousCritic):
     """SB3's ``ContinuousCritic``, with ``layer_norm`` a LayerNorm after each hidden Linear

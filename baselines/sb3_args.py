@@ -263,6 +263,8 @@ _ONLY_WITH_SDE = {
     "sac": ({"sde_sample_freq", "use_sde_at_warmup"}, {"log_std_init", "use_expln", "clip_mean"}),
     "td3": (set(), set()),
 }
+#: the sb3 options of :mod:`baselines.critics` (each true or false, off by default)
+CRITIC_OPTIONS = ("critic_layer_norm", "clip_q_target")
 #: weights of the networks (hidden layers and the critics' ensemble): ~ 200 MB of float32
 _MAX_WEIGHTS = 50_000_000
 
@@ -273,7 +275,7 @@ def with_defaults(algo: str, kwargs: dict[str, Any]) -> dict[str, Any]:
     ``train`` merges them) and descent's own options' defaults (``normalize_reward``,
     ``clip_reward``, the critic options off). SB3's own defaults are not filled in."""
     own = {"normalize_reward": ALGOS[algo]["normalize_reward"], "clip_reward": CLIP_REWARD}
-    own |= {k: False for k in ("critic_layer_norm", "clip_q_target") if k in ARGUMENTS[algo]}
+    own |= {k: False for k in CRITIC_OPTIONS if k in ARGUMENTS[algo]}
     return own | algo_defaults(algo)["kwargs"] | kwargs  # (a copy: the defaults stay as they are)
 
 

@@ -25,7 +25,13 @@ from typing import Any
 import numpy as np
 
 from baselines.hyperparams import CLIP_REWARD, VERSION, algo_defaults
-from baselines.sb3_args import check_sb3_kwargs, check_sb3_with_env, linear_start, noise_std_start
+from baselines.sb3_args import (
+    CRITIC_OPTIONS,
+    check_sb3_kwargs,
+    check_sb3_with_env,
+    linear_start,
+    noise_std_start,
+)
 from baselines.vec_env import make_vec_env
 from descent_env.bench.evaluate import POLICY_ENV_FIELDS
 from descent_env.files import replace_folder, write_atomic
@@ -131,7 +137,7 @@ def train(
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from baselines.critics import CRITIC_OPTIONS, policy_for
+    from baselines.critics import policy_for
 
     spec = algo_defaults(algo)
     kwargs = {**spec["kwargs"], **_plain(overrides or {})}
@@ -420,7 +426,7 @@ def _check_weights_zip(zip_path: Path) -> None:
 
 def _model_from_meta(meta: dict[str, Any]):
     """The run's algorithm and network, built from its meta (weights still random)."""
-    from baselines.critics import CRITIC_OPTIONS, policy_for
+    from baselines.critics import policy_for
 
     kwargs = dict(meta["sb3_kwargs"])
     policy = dict(kwargs.pop("policy_kwargs", {}))

@@ -56,8 +56,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         env, _, road = eval_env(agent.meta)  # its EvalCallback's task
         print(f"{run} (on {road})\n   model      online actor     target actor")
-        for steps, path in found:
-            model = load_agent(path).model
+        for i, (steps, path) in enumerate(found):
+            model = (agent if i == 0 else load_agent(path)).model  # (the first is loaded above)
             online = ride(model, env)
             model.policy.actor.load_state_dict(model.policy.actor_target.state_dict())
             target = ride(model, env)
