@@ -7,7 +7,8 @@ and the value, not SB3's error mid-training (``n_critics = 0``: "optimizer got a
 parameter list") nor a run silently trained on nonsense (γ = 2, τ = 0, ``gradient_steps =
 0``, a layer of width 0 all train without a word from SB3). Also the ``"lin_X"`` schedule
 notation and the arguments descent adds to SB3's (``normalize_reward``, ``clip_reward``,
-``reward_scale_s``, ``action_noise_std``, ``critic_layer_norm``, TD3's ``clip_q_target``).
+``reward_scale_s``, ``action_noise_std``, ``critic_layer_norm``, TD3's ``clip_q_target`` and
+``eval_target_actor``).
 
 Imports: :mod:`descent_env.errors` and :mod:`baselines.hyperparams` only (checking needs
 no SB3 class).
@@ -230,6 +231,7 @@ ARGUMENTS: dict[str, dict[str, Callable[[str, Any], None]]] = {
         "target_policy_noise": _real(0.0, 10.0),
         "target_noise_clip": _real(0.0, 10.0),
         "clip_q_target": _bool,  # baselines.critics: the target critics' values clipped at 0
+        "eval_target_actor": _bool,  # baselines.target_actor: evaluate and save the averaged actor
     },
 }
 _SHARED_POLICY = {"share_features_extractor": _bool, "optimizer_kwargs": _adam}
@@ -265,6 +267,9 @@ _ONLY_WITH_SDE = {
 }
 #: the sb3 options of :mod:`baselines.critics` (each true or false, off by default)
 CRITIC_OPTIONS = ("critic_layer_norm", "clip_q_target")
+#: descent's true-or-false sb3 options, each off by default: the critics' and TD3's
+#: ``eval_target_actor`` (:mod:`baselines.target_actor`)
+SWITCHES = (*CRITIC_OPTIONS, "eval_target_actor")
 #: weights of the networks (hidden layers and the critics' ensemble): ~ 200 MB of float32
 _MAX_WEIGHTS = 50_000_000
 
@@ -273,9 +278,9 @@ def with_defaults(algo: str, kwargs: dict[str, Any]) -> dict[str, Any]:
     """``kwargs`` over what a run of ``algo`` is trained with where they are silent: the
     algorithm's tuned SB3 arguments (:mod:`baselines.hyperparams`; merged shallowly, as
     ``train`` merges them) and descent's own options' defaults (``normalize_reward``,
-    ``clip_reward``, the critic options off). SB3's own defaults are not filled in."""
+    ``clip_reward``, the switches off). SB3's own defaults are not filled in."""
     own = {"normalize_reward": ALGOS[algo]["normalize_reward"], "clip_reward": CLIP_REWARD}
-    own |= {k: False for k in CRITIC_OPTIONS if k in ARGUMENTS[algo]}
+    own |= {k: False for k in SWITCHES if k in ARGUMENTS[algo]}
     return own | algo_defaults(algo)["kwargs"] | kwargs  # (a copy: the defaults stay as they are)
 
 
@@ -283,7 +288,8 @@ def check_sb3_kwargs(algo: str, kwargs: Any, where: str) -> None:
     """A ``ValueError`` naming ``where`` (and ``.<field>``) and the value unless ``kwargs``
     holds only SB3 arguments of ``algo`` that descent knows (with ``normalize_reward``,
     ``clip_reward`` and ``reward_scale_s`` for every algorithm, ``action_noise_std`` and
-    ``critic_layer_norm`` for SAC and TD3, ``clip_q_target`` for TD3), each in its range;
+    ``critic_layer_norm`` for SAC and TD3, ``clip_q_target`` and ``eval_target_actor`` for
+    TD3), each in its range;
     ``policy_kwargs`` likewise."""
     if algo not in ARGUMENTS:
         raise ValueError(f"{where}: algo {algo!r} is none of {', '.join(sorted(ARGUMENTS))}")

@@ -127,7 +127,10 @@ def train(
     divided by this fixed scale (seconds) instead of VecNormalize's running std of the
     discounted return, then clipped as above; ``overrides["critic_layer_norm"]`` (SAC, TD3): True
     builds the critics of :mod:`baselines.critics` (LayerNorm in each hidden layer);
-    ``overrides["clip_q_target"]`` (TD3): True clips the target critics' values at 0.
+    ``overrides["clip_q_target"]`` (TD3): True clips the target critics' values at 0;
+    ``overrides["eval_target_actor"]`` (TD3): True evaluates the Polyak-averaged target actor
+    instead of the actor, and saves it as ``best/best_model.zip``'s actor
+    (:mod:`baselines.target_actor`; exploration and training stay the actor's).
     ``optimum``: solve the training road's OCP for the learning curve's line (and ``meta.json``).
 
     Nothing is lost: the run is trained in a fresh folder beside ``out`` and moved into
@@ -138,6 +141,7 @@ def train(
     from stable_baselines3.common.vec_env import VecNormalize
 
     from baselines.critics import policy_for
+    from baselines.target_actor import TargetActorEvalCallback
 
     spec = algo_defaults(algo)
     kwargs = {**spec["kwargs"], **_plain(overrides or {})}
@@ -151,6 +155,9 @@ def train(
     reward_scale = kwargs.pop("reward_scale_s", None)
     critics = {k: kwargs.pop(k, False) for k in CRITIC_OPTIONS}
     policy, policy_extra = policy_for(algo, **critics)
+    eval_target = kwargs.pop("eval_target_actor", False)
+    if eval_target and eval_road is None:
+        raise ValueError("train: sb3.eval_target_actor: evaluates on the eval road, and there is none")
     if timesteps < 1:
         raise ValueError(f"train: timesteps must be >= 1, got {timesteps}")
     noise = _action_noise(noise_std, draws=max(1, timesteps // n))  # a draw per rider per step
@@ -210,7 +217,7 @@ def train(
             if normalize:
                 eval_vec = VecNormalize(eval_vec, norm_obs=False, norm_reward=False, training=False)
             callbacks.append(
-                EvalCallback(
+                (TargetActorEvalCallback if eval_target else EvalCallback)(
                     eval_vec,
                     n_eval_episodes=eval_episodes,
                     eval_freq=max(eval_freq_steps // n, 1),
@@ -234,6 +241,7 @@ def train(
             | ({"clip_reward": clip_reward} if normalize else {})
             | ({} if reward_scale is None else {"reward_scale_s": reward_scale})
             | {k: True for k, on in critics.items() if on}
+            | ({"eval_target_actor": True} if eval_target else {})
             | {
                 "policy_kwargs": {
                     k: list(v) if isinstance(v, tuple) else v for k, v in kwargs["policy_kwargs"].items()
@@ -440,6 +448,7 @@ def _model_from_meta(meta: dict[str, Any]):
     kwargs.pop("normalize_reward", None)  # the training env's wrapper: not needed to act
     kwargs.pop("clip_reward", None)
     kwargs.pop("reward_scale_s", None)
+    kwargs.pop("eval_target_actor", None)  # the EvalCallback's: a saved best holds that actor already
     # the critics' layout (their weights are loaded) and the targets' clip
     policy_class, extra = policy_for(meta["algo"], **{k: kwargs.pop(k, False) for k in CRITIC_OPTIONS})
     if "buffer_size" in kwargs:  # off-policy: no replay buffer is needed to act

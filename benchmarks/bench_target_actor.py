@@ -38,6 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     import torch
     from bench_critic_bias import checkpoints, eval_env
 
+    from baselines.target_actor import riding_target_actor
     from baselines.train import load_agent
 
     torch.set_num_threads(1)
@@ -59,8 +60,10 @@ def main(argv: list[str] | None = None) -> int:
         for i, (steps, path) in enumerate(found):
             model = (agent if i == 0 else load_agent(path)).model  # (the first is loaded above)
             online = ride(model, env)
-            model.policy.actor.load_state_dict(model.policy.actor_target.state_dict())
-            target = ride(model, env)
+            with riding_target_actor(model):
+                target = ride(model, env)
+            if steps == "best" and agent.meta["sb3_kwargs"].get("eval_target_actor"):
+                online, target = target, online  # saved with the averaged actor in the actor's slot
             print(f"{steps:>8s}  {_label(online):>15s}  {_label(target):>15s}", flush=True)
             if steps != "best":
                 totals["rides"] += 1

@@ -98,7 +98,7 @@ def test_imports_point_one_way(path: Path) -> None:
 
 
 def _private_reach(path: Path) -> list[str]:
-    """``x._name`` where x is not self/cls or another library's module (dunders aside)."""
+    """``x._name`` where x is not self/cls/super() or another library's module (dunders aside)."""
     tree = ast.parse(path.read_text(), filename=str(path))
     foreign = {a.asname or a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names
                if a.name.split(".")[0] not in PACKAGES}  # fmt: skip
@@ -108,6 +108,8 @@ def _private_reach(path: Path) -> list[str]:
             base = node.value
             if isinstance(base, ast.Name) and (base.id in ("self", "cls") or base.id in foreign):
                 continue
+            if isinstance(base, ast.Call) and isinstance(base.func, ast.Name) and base.func.id == "super":
+                continue  # a hook of the class's own base (SB3's callbacks are written as `_on_step`)
             found.append(f"{ast.unparse(node)} (line {node.lineno})")
     return found
 

@@ -1,4 +1,4 @@
-"""The SB3 arguments a run may set: every name is SB3's (or descent's own five), every bad
+"""The SB3 arguments a run may set: every name is SB3's (or descent's own seven), every bad
 value is refused by field and value where it enters — train, descent train, a sweep file,
 a run's meta.json — before anything is built."""
 
@@ -22,6 +22,7 @@ OURS = {
     "action_noise_std",
     "critic_layer_norm",
     "clip_q_target",
+    "eval_target_actor",
 }
 
 

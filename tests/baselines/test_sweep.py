@@ -204,6 +204,7 @@ def test_a_default_written_out_is_the_same_training_as_one_left_out() -> None:
                 "clip_reward": 10.0,
                 "critic_layer_norm": False,
                 "clip_q_target": False,
+                "eval_target_actor": False,
                 "learning_starts": 5000,
             }
         },
@@ -213,6 +214,7 @@ def test_a_default_written_out_is_the_same_training_as_one_left_out() -> None:
         assert _as_trained(base | same) == _as_trained(base), same
     for other in (
         {"sb3": {"clip_reward": 100.0}},
+        {"sb3": {"eval_target_actor": True}},  # the same training, another best model
         {"sb3": {"policy_kwargs": {"net_arch": [64, 64]}}},
         {"env": {"preview_m": [0, 10]}},
         {"n_envs": 8},
