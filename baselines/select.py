@@ -5,7 +5,9 @@ copied to ``RUN/selected/model.zip`` beside ``RUN/selected/selection.json``.
 A PPO policy's deterministic ride can flip between a finish and a crash from one
 checkpoint to the next (docs/BASELINES.md), so the final model is a lottery ticket; this is
 the EvalCallback's best-model rule applied after training, on tasks of the user's choice
-(the training road itself, held-out procedural roads), with every evaluation kept.
+(the training road itself, held-out procedural roads), with every evaluation kept. Each
+model is ridden as saved, with its actor (TD3's averaged target actor, which a run with
+``eval_target_actor`` evaluates, is not among them).
 
 Tasks are env options (as :class:`~descent_env.env.EnvConfig` fields) with a number of
 episodes and a seed; the return of an episode is minus its time (crash and stall penalties

@@ -29,8 +29,9 @@ A row may also set ``eval_road``, ``eval_steps``, ``eval_episodes`` and ``model`
 ``OUT/<row>/s<seed>``; each finished run writes ``sweep_run.json`` there, and a sweep
 run again reuses every run whose training settings are unchanged (a default of descent's
 written out or left out alike; re-scoring it when only the scoring or the package's version
-changed) and refuses one trained with other settings; :meth:`Sweep.only` keeps some of the
-rows. The table:
+changed) and refuses one trained with other settings, or under other defaults (the record
+keeps a digest of the training with the defaults of its day filled in); :meth:`Sweep.only`
+keeps some of the rows. The table:
 ``OUT/sweep.json``, ``OUT/runs.csv``, ``OUT/summary.md``, ``OUT/learning_curves.png``.
 """
 
@@ -38,6 +39,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import hashlib
 import io
 import json
 import os
@@ -249,6 +251,9 @@ def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) ->
     model = spec.get("model", "best")
     if model not in MODELS:
         raise ValueError(f"{where}.model: {model!r}: choose from {', '.join(MODELS)}")
+    if model == "final" and sb3.get("eval_target_actor") is True:
+        raise ValueError(f"{where}.sb3.eval_target_actor: chooses the best model, and model = 'final' "
+                         "scores the final actor: the option would change nothing")  # fmt: skip
     return Row(name, algo, road, int(timesteps), tuple(env.items()), tuple(sb3.items()),
                None if n_envs is None else int(n_envs), eval_road, int(eval_steps), int(eval_episodes),
                model)  # fmt: skip
@@ -277,13 +282,16 @@ def sweep_job(job: dict[str, Any]) -> dict[str, Any]:
 
         torch.set_num_threads(max(1, int(job.get("threads", 1))))
         old = _previous(folder)
-        if old is None or _as_trained(old["training"]) != _as_trained(training):
+        if old is None or _trained_otherwise(old, training):
             _train(training, folder)
+            trained_as = {"trained_as": _fingerprint(training)}
         elif old.get("scoring") == scoring:
             return old
+        else:  # rescored: it was trained as its old record says (a record older than the field: none)
+            trained_as = {k: old[k] for k in ("trained_as",) if k in old}
         meta = json.loads((folder / "meta.json").read_text())
-        record = {"row": job["row"], "folder": str(folder), "training": training, "scoring": scoring,
-                  **score_run(folder, training["suite"], scoring),
+        record = {"row": job["row"], "folder": str(folder), "training": training, **trained_as,
+                  "scoring": scoring, **score_run(folder, training["suite"], scoring),
                   "train_wall_s": meta.get("train_wall_s"), "steps": meta["timesteps"]}  # fmt: skip
     except Exception as e:  # noqa: BLE001 - one failed run is reported, the sweep goes on
         return {"row": job["row"], "folder": str(folder), "training": training, "scoring": scoring,
@@ -313,6 +321,24 @@ def _as_trained(training: dict[str, Any]) -> dict[str, Any]:
         "env": env | (training.get("env") or {}),
         "n_envs": training.get("n_envs") or spec["n_envs"],
     }
+
+
+def _fingerprint(training: dict[str, Any]) -> str:
+    """A digest of ``training`` as trained (:func:`_as_trained`: with this release's
+    defaults filled in), kept in a run's record: a default that changes after the run was
+    trained (an EnvConfig field's, say) changes it."""
+    return hashlib.sha256(json.dumps(_as_trained(training), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _trained_otherwise(old: dict[str, Any], training: dict[str, Any]) -> list[str]:
+    """What the run of the record ``old`` was trained with otherwise than ``training`` asks:
+    the settings that differ, or the defaults where only those did (its ``trained_as``
+    against today's); empty for the same run."""
+    was, now = _as_trained(old["training"]), _as_trained(training)
+    changed = sorted(k for k in set(was) | set(now) if was.get(k) != now.get(k))
+    if not changed and old.get("trained_as", _fingerprint(training)) != _fingerprint(training):
+        changed = ["defaults (an EnvConfig or SB3 default has changed since it was trained)"]
+    return changed
 
 
 def _previous(folder: Path) -> dict[str, Any] | None:
@@ -367,8 +393,7 @@ def check_folders(sweep: Sweep, out: Path) -> None:
     """Refuse, before anything runs, a run folder that holds a run trained otherwise."""
     for job in sweep.jobs(out):
         old = _previous(Path(job["folder"]))
-        if old is not None and (was := _as_trained(old["training"])) != (now := _as_trained(job["training"])):
-            changed = sorted(k for k in set(was) | set(now) if was.get(k) != now.get(k))
+        if old is not None and (changed := _trained_otherwise(old, job["training"])):
             raise ValueError(
                 f"{job['folder']}: holds a run trained with other {', '.join(changed)}; "
                 "remove it or give another --out (nothing is replaced)"

@@ -24,7 +24,7 @@ from stable_baselines3.common.callbacks import EvalCallback
 def _swap(model) -> None:
     with torch.no_grad():
         for online, target in zip(model.actor.parameters(), model.actor_target.parameters(), strict=True):
-            kept = online.detach().clone()
+            kept = online.clone()
             online.copy_(target)
             target.copy_(kept)
 
@@ -48,7 +48,7 @@ class TargetActorEvalCallback(EvalCallback):
     target actor in the actor slot (and the online actor in the target's). Between
     evaluations the model is untouched."""
 
-    def _on_step(self) -> bool:
+    def _on_step(self) -> bool:  # SB3's condition for an evaluation (EvalCallback._on_step, SB3 2.x)
         if not (self.eval_freq > 0 and self.n_calls % self.eval_freq == 0):
             return super()._on_step()
         with riding_target_actor(self.model):

@@ -109,7 +109,7 @@ def _private_reach(path: Path) -> list[str]:
             if isinstance(base, ast.Name) and (base.id in ("self", "cls") or base.id in foreign):
                 continue
             if isinstance(base, ast.Call) and isinstance(base.func, ast.Name) and base.func.id == "super":
-                continue  # a hook of the class's own base (SB3's callbacks are written as `_on_step`)
+                continue  # a method of the class's own bases (an SB3 callback overrides `_on_step`)
             found.append(f"{ast.unparse(node)} (line {node.lineno})")
     return found
 

@@ -155,7 +155,9 @@ def test_a_sweep_scores_each_run_as_riding_its_model_by_hand_does(tiny_sweep) ->
     assert "| ppo | ppo | procedural | 512 | 2 |" in (out / "summary.md").read_text()
 
 
-def test_a_sweep_again_reuses_its_runs_rescores_them_and_refuses_other_settings(tiny_sweep, tmp_path) -> None:
+def test_a_sweep_again_reuses_its_runs_rescores_them_and_refuses_other_settings(
+    tiny_sweep, tmp_path, monkeypatch
+) -> None:
     sweep, out, first = tiny_sweep
     model = out / "ppo" / "s0" / "model.zip"
     stamp = model.stat().st_mtime_ns
@@ -191,6 +193,14 @@ def test_a_sweep_again_reuses_its_runs_rescores_them_and_refuses_other_settings(
     longer = load_sweep(_file(tmp_path, TINY.replace("timesteps = 512", "timesteps = 1024")))
     with pytest.raises(ValueError, match="holds a run trained with other timesteps"):
         run_sweep(longer, out, LocalExecutor(1))
+    assert model.stat().st_mtime_ns == stamp
+    assert json.loads(record.read_text())["trained_as"] == first["runs"][0]["trained_as"]  # kept on rescoring
+    # a default changed since the run was trained (an EnvConfig field's): not the same run
+    from descent_env.env import EnvConfig
+
+    monkeypatch.setattr(EnvConfig.__dataclass_fields__["max_steps"], "default", 12_345)
+    with pytest.raises(ValueError, match=r"holds a run trained with other defaults \(an EnvConfig or SB3"):
+        run_sweep(sweep, out, LocalExecutor(1))
     assert model.stat().st_mtime_ns == stamp
 
 

@@ -64,6 +64,7 @@ def test_the_evaluations_ride_the_target_actor_and_the_best_model_holds_it(runs)
     off, on = runs
     env_kwargs = json.loads((on / "meta.json").read_text())["env_kwargs"]
     assert json.loads((on / "meta.json").read_text())["sb3_kwargs"]["eval_target_actor"] is True
+    rides = {}
     for run, ride_target in ((off, False), (on, True)):
         evals = np.load(run / "eval" / "evaluations.npz")
         assert list(evals["timesteps"]) == [200, 400, 600]
@@ -72,9 +73,12 @@ def test_the_evaluations_ride_the_target_actor_and_the_best_model_holds_it(runs)
             if ride_target:  # the reference: the checkpoint's target weights loaded into its actor
                 model.policy.actor.load_state_dict(model.policy.actor_target.state_dict())
             assert _return(model, env_kwargs) == pytest.approx(result, abs=1e-9)
+            rides[ride_target, int(steps)] = result
+    assert any(rides[False, s] != rides[True, s] for s in (200, 400, 600))  # the two actors ride apart
     evals = np.load(on / "eval" / "evaluations.npz")
     at = int(evals["timesteps"][int(np.argmax(evals["results"][:, 0]))])  # the first best (SB3's `>`)
     checkpoint = TD3.load(on / "checkpoints" / f"model_{at}_steps.zip", device="cpu").policy
+    assert not _equal(_weights(checkpoint.actor), _weights(checkpoint.actor_target))
     best = load_agent(on / "best" / "best_model.zip").model.policy
     assert _equal(_weights(best.actor), _weights(checkpoint.actor_target))
     assert _equal(_weights(best.actor_target), _weights(checkpoint.actor))
@@ -108,3 +112,27 @@ def test_the_option_is_td3s_and_needs_an_eval_road(tmp_path) -> None:
 
         with riding_target_actor(SAC("MlpPolicy", "Pendulum-v1", device="cpu")):
             pass
+
+
+def test_bad_values_from_the_command_line_and_a_sweep_row_are_refused(tmp_path, capsys) -> None:
+    from baselines.sweep import load_sweep
+    from descent_env.cli import main
+
+    base = ["train", "redebus", "--algo", "td3", "--timesteps", "10", "--out", str(tmp_path / "run")]
+    assert main([*base, "--sb3", "eval_target_actor=yes"]) == 2
+    assert "eval_target_actor: must be true or false, got 'yes'" in capsys.readouterr().err
+    assert main([*base, "--sb3", "eval_target_actor=true", "--eval-road", "none"]) == 2
+    assert "eval_target_actor: evaluates on the eval road, and there is none" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+    row = 'split = "train"\nseeds = [0]\n[rows.t]\nalgo = "{}"\nroad = "l218-like"\ntimesteps = 1000\n{}'
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(row.format("td3", "sb3 = { eval_target_actor = true }\n"))
+    assert dict(load_sweep(sweep).rows[0].sb3) == {"eval_target_actor": True}
+    for algo, extra, message in (
+        ("sac", "sb3 = { eval_target_actor = true }\n", r"rows\.t\.sb3: unknown field\(s\)"),
+        ("td3", 'sb3 = { eval_target_actor = true }\nmodel = "final"\n',
+         r"rows\.t\.sb3\.eval_target_actor: chooses the best model, and model = 'final'"),
+    ):  # fmt: skip
+        sweep.write_text(row.format(algo, extra))
+        with pytest.raises(ValueError, match=message):
+            load_sweep(sweep)
