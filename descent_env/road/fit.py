@@ -413,6 +413,8 @@ def smoothing_spline(u: np.ndarray, y: np.ndarray, w: np.ndarray, lam: float) ->
     """
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
+    if lam > 0:
+        u, y, w = _merge_ties(u, y, np.asarray(w, dtype=float), TIE_SHARE * lam**0.25)
     if lam > 0 and len(u) > 2:
         h = np.diff(u)
         inv = 1.0 / h
@@ -433,6 +435,29 @@ def smoothing_spline(u: np.ndarray, y: np.ndarray, w: np.ndarray, lam: float) ->
         qg[2:] += q2[:, None] * gamma
         y = (_rows(y) - lam * winv[:, None] * qg).reshape(y.shape)
     return CubicSpline(u, y, bc_type="natural")
+
+
+#: knots closer than this share of the smoothing length λ^¼ are fitted as one
+TIE_SHARE = 1e-3
+
+
+def _merge_ties(u: np.ndarray, y: np.ndarray, w: np.ndarray, tol: float):
+    """Runs of knots less than ``tol`` apart as one knot each: at their weighted mean
+    position, with their weighted mean value and their weights summed. Exact for ties
+    (Σ w_i (y_i − g)² = (Σ w_i)(ȳ − g)² + a constant; Green & Silverman 1994, §2.3.5), to
+    O(h²) for near-ties; and Reinsch's matrix, whose condition grows as (λ^¼ / h)⁴, stays
+    one a Cholesky factorisation takes (points abreast, which fit_ribbon sets 0.1 mm
+    apart, made it fail: a ride's repeated runs)."""
+    new = np.concatenate([[True], np.diff(u) >= tol])
+    if new.all():
+        return u, y, w
+    group = np.cumsum(new) - 1
+    weight = np.bincount(group, w)
+    rows = _rows(y)
+    means = (
+        np.column_stack([np.bincount(group, w * rows[:, j]) for j in range(rows.shape[1])]) / weight[:, None]
+    )
+    return np.bincount(group, w * u) / weight, means.reshape((len(weight), *y.shape[1:])), weight
 
 
 def _rows(y: np.ndarray) -> np.ndarray:

@@ -35,7 +35,7 @@ def test_smoothing_spline_matches_scipy() -> None:
     from descent_env.road.fit import smoothing_spline
 
     rng = np.random.default_rng(1)
-    u = np.sort(rng.uniform(0, 100, 300))
+    u = np.linspace(0, 100, 300) + rng.uniform(-0.1, 0.1, 300)  # uneven, no knots near-tied (next test)
     y = np.sin(u / 7) + rng.normal(0, 0.1, 300)
     w = rng.uniform(0.5, 2, 300)
     uu = np.linspace(0, 100, 999)
@@ -44,6 +44,31 @@ def test_smoothing_spline_matches_scipy() -> None:
         ours = smoothing_spline(u, y, w, lam)
         np.testing.assert_allclose(ours(uu), ref(uu), atol=1e-6)
         np.testing.assert_allclose(ours(uu, 2), ref.derivative(2)(uu), atol=1e-5)
+
+
+def test_near_tied_knots_are_fitted_as_scipys_spline_of_their_weighted_means() -> None:
+    """Points abreast (a ride's repeated runs; fit_ribbon sets ties 0.1 mm apart) under a
+    long smoothing length: Reinsch's matrix was not positive definite in floating point.
+    The reference is scipy's spline of each tie's weighted mean with its weights summed."""
+    from scipy.interpolate import make_smoothing_spline
+
+    from descent_env.road.fit import smoothing_spline
+
+    rng = np.random.default_rng(2)
+    base = np.sort(rng.uniform(0, 2000, 400))
+    u = np.sort(np.concatenate([base, base[::3] + 1e-4]))  # every third point twice, 0.1 mm on
+    y = np.column_stack([np.sin(u / 90), np.cos(u / 60)]) + rng.normal(0, 0.5, (len(u), 2))
+    w = rng.uniform(0.5, 2, len(u))
+    lam = (150 / (2 * np.pi)) ** 4  # a 150 m wavelength
+    ours = smoothing_spline(u, y, w, lam)
+    first = np.concatenate([[True], np.diff(u) > 1e-3])
+    group = np.cumsum(first) - 1
+    ws = np.bincount(group, w)
+    for j in range(2):
+        ym = np.bincount(group, w * y[:, j]) / ws
+        ref = make_smoothing_spline(np.bincount(group, w * u) / ws, ym, w=ws, lam=lam)
+        uu = np.linspace(u[0], u[-1], 3001)
+        np.testing.assert_allclose(ours(uu)[:, j], ref(uu), atol=1e-6)
 
 
 def test_closed_loop_is_detected_and_periodic(tmp_path) -> None:
