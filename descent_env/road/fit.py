@@ -444,7 +444,7 @@ TIE_SHARE = 1e-3
 def _merge_ties(u: np.ndarray, y: np.ndarray, w: np.ndarray, tol: float):
     """Runs of knots less than ``tol`` apart as one knot each: at their weighted mean
     position, with their weighted mean value and their weights summed. Exact for ties
-    (Σ w_i (y_i − g)² = (Σ w_i)(ȳ − g)² + a constant; Green & Silverman 1994, §2.3.5), to
+    (Σ w_i (y_i − g)² = (Σ w_i)(ȳ − g)² + a constant, so the minimiser is the same), to
     O(h²) for near-ties; and Reinsch's matrix, whose condition grows as (λ^¼ / h)⁴, stays
     one a Cholesky factorisation takes (points abreast, which fit_ribbon sets 0.1 mm
     apart, made it fail: a ride's repeated runs)."""
