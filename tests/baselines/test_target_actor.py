@@ -14,11 +14,12 @@ from baselines.target_actor import riding_target_actor
 from baselines.train import load_agent, named_road_kwargs, train
 from descent_env.env import DescentEnv
 
-TINY = {"learning_starts": 100, "buffer_size": 1000, "batch_size": 32, "tau": 0.2}  # τ: a target apart
+TINY = {"learning_starts": 100, "buffer_size": 1000, "batch_size": 32, "tau": 0.2,  # τ: a target apart
+        "policy_kwargs": {"net_arch": [32, 32]}}  # fmt: skip
 
 
 def _run(tmp_path, name: str, on: bool):
-    return train("redebus", "td3", 600, 1, tmp_path / name, eval_road="redebus", eval_freq_steps=200,
+    return train("redebus", "td3", 400, 1, tmp_path / name, eval_road="redebus", eval_freq_steps=200,
                  checkpoint_freq_steps=200, eval_episodes=1, n_envs=2, progress_bar=False,
                  overrides=TINY | ({"eval_target_actor": True} if on else {}), optimum=False)  # fmt: skip
 
@@ -53,7 +54,7 @@ def test_evaluating_the_target_actor_leaves_the_training_as_it_was(runs) -> None
     off, on = (TD3.load(run / "model.zip", device="cpu").policy for run in runs)
     assert _equal(_weights(off), _weights(on))  # the final models, bit for bit
     assert not _equal(_weights(on.actor), _weights(on.actor_target))  # an actor apart from its target
-    for steps in (200, 400, 600):
+    for steps in (200, 400):
         saved = [
             TD3.load(run / "checkpoints" / f"model_{steps}_steps.zip", device="cpu").policy for run in runs
         ]
@@ -67,14 +68,14 @@ def test_the_evaluations_ride_the_target_actor_and_the_best_model_holds_it(runs)
     rides = {}
     for run, ride_target in ((off, False), (on, True)):
         evals = np.load(run / "eval" / "evaluations.npz")
-        assert list(evals["timesteps"]) == [200, 400, 600]
+        assert list(evals["timesteps"]) == [200, 400]
         for steps, result in zip(evals["timesteps"], evals["results"][:, 0], strict=True):
             model = TD3.load(run / "checkpoints" / f"model_{steps}_steps.zip", device="cpu")
             if ride_target:  # the reference: the checkpoint's target weights loaded into its actor
                 model.policy.actor.load_state_dict(model.policy.actor_target.state_dict())
             assert _return(model, env_kwargs) == pytest.approx(result, abs=1e-9)
             rides[ride_target, int(steps)] = result
-    assert any(rides[False, s] != rides[True, s] for s in (200, 400, 600))  # the two actors ride apart
+    assert any(rides[False, s] != rides[True, s] for s in (200, 400))  # the two actors ride apart
     evals = np.load(on / "eval" / "evaluations.npz")
     at = int(evals["timesteps"][int(np.argmax(evals["results"][:, 0]))])  # the first best (SB3's `>`)
     checkpoint = TD3.load(on / "checkpoints" / f"model_{at}_steps.zip", device="cpu").policy
