@@ -284,7 +284,7 @@ def sweep_job(job: dict[str, Any]) -> dict[str, Any]:
         old = _previous(folder)
         if old is None or _trained_otherwise(old, training):
             _train(training, folder)
-            trained_as = {"trained_as": _fingerprint(training)}
+            trained_as = {"trained_as": _digest(_as_trained(training))}
         elif old.get("scoring") == scoring:
             return old
         else:  # rescored: it was trained as its old record says (a record older than the field: none)
@@ -323,11 +323,11 @@ def _as_trained(training: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _fingerprint(training: dict[str, Any]) -> str:
-    """A digest of ``training`` as trained (:func:`_as_trained`: with this release's
-    defaults filled in), kept in a run's record: a default that changes after the run was
+def _digest(as_trained: dict[str, Any]) -> str:
+    """A record's ``trained_as``: a digest of a training as trained (:func:`_as_trained`,
+    with this release's defaults filled in), so a default that changes after the run was
     trained (an EnvConfig field's, say) changes it."""
-    return hashlib.sha256(json.dumps(_as_trained(training), sort_keys=True).encode()).hexdigest()[:16]
+    return hashlib.sha256(json.dumps(as_trained, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def _trained_otherwise(old: dict[str, Any], training: dict[str, Any]) -> list[str]:
@@ -336,7 +336,7 @@ def _trained_otherwise(old: dict[str, Any], training: dict[str, Any]) -> list[st
     against today's); empty for the same run."""
     was, now = _as_trained(old["training"]), _as_trained(training)
     changed = sorted(k for k in set(was) | set(now) if was.get(k) != now.get(k))
-    if not changed and old.get("trained_as", _fingerprint(training)) != _fingerprint(training):
+    if not changed and "trained_as" in old and old["trained_as"] != _digest(now):
         changed = ["defaults (an EnvConfig or SB3 default has changed since it was trained)"]
     return changed
 

@@ -448,16 +448,12 @@ def _merge_ties(u: np.ndarray, y: np.ndarray, w: np.ndarray, tol: float):
     O(h²) for near-ties; and Reinsch's matrix, whose condition grows as (λ^¼ / h)⁴, stays
     one a Cholesky factorisation takes (points abreast, which fit_ribbon sets 0.1 mm
     apart, made it fail: a ride's repeated runs)."""
-    new = np.concatenate([[True], np.diff(u) >= tol])
-    if new.all():
+    starts = np.flatnonzero(np.concatenate([[True], np.diff(u) >= tol]))
+    if len(starts) == len(u):
         return u, y, w
-    group = np.cumsum(new) - 1
-    weight = np.bincount(group, w)
-    rows = _rows(y)
-    means = (
-        np.column_stack([np.bincount(group, w * rows[:, j]) for j in range(rows.shape[1])]) / weight[:, None]
-    )
-    return np.bincount(group, w * u) / weight, means.reshape((len(weight), *y.shape[1:])), weight
+    weight = np.add.reduceat(w, starts)
+    means = np.add.reduceat(w[:, None] * _rows(y), starts, axis=0) / weight[:, None]
+    return np.add.reduceat(w * u, starts) / weight, means.reshape((len(weight), *y.shape[1:])), weight
 
 
 def _rows(y: np.ndarray) -> np.ndarray:
