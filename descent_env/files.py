@@ -37,9 +37,12 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     """A temporary path beside ``path`` to write to; renamed onto ``path`` when the block
     ends without an error, removed otherwise (SIGINT and SIGTERM-as-exception included).
     The file gets the mode a plain ``open`` would give it (an existing file's, else 0666
-    less the umask), not ``mkstemp``'s owner-only 0600; a symlink at ``path`` is replaced
-    by the file (with its target's mode)."""
+    less the umask), not ``mkstemp``'s owner-only 0600. A symlink at ``path`` is kept: the
+    file it points to (dangling or not, through any chain of links) is the one replaced, as
+    ``open`` would write through it."""
     path = Path(path)
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(
         prefix=f".{path.name}.", suffix=".tmp" + "".join(path.suffixes), dir=path.parent

@@ -61,3 +61,19 @@ def test_a_folder_moved_into_place_has_mkdir_s_mode(tmp_path) -> None:
     new = Path(tempfile.mkdtemp(dir=tmp_path))  # 0700
     final = replace_folder(new, tmp_path / "run")
     assert _mode(final) == _mode(plain) != 0o700
+
+
+def test_a_symlink_is_kept_and_its_target_rewritten(tmp_path) -> None:
+    target = tmp_path / "real" / "config.toml"
+    target.parent.mkdir()
+    target.write_text("old")
+    link = tmp_path / "config.toml"
+    link.symlink_to(target)
+    write_atomic(link, "new")
+    assert link.is_symlink() and link.resolve() == target
+    assert target.read_text() == "new"
+    dangling = tmp_path / "later.toml"
+    dangling.symlink_to(tmp_path / "real" / "later.toml")
+    write_atomic(dangling, "first")
+    assert dangling.is_symlink() and (tmp_path / "real" / "later.toml").read_text() == "first"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["config.toml", "later.toml"]
