@@ -77,6 +77,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--env", action="append", default=[], metavar="FIELD=VALUE", help="an EnvConfig field (JSON value)"
     )
     t.add_argument(
+        "--sb3",
+        action="append",
+        default=[],
+        metavar="KWARG=VALUE",
+        help="an SB3 argument every trial trains with, not searched (as descent train's --sb3; "
+        "e.g. 'policy_kwargs={\"n_critics\": 6}'); repeatable",
+    )
+    t.add_argument(
         "--threads", type=number(1, 256, integer=True), help="torch threads (default: torch's, the cores)"
     )
     t.add_argument(
@@ -135,7 +143,8 @@ def _tune(args: argparse.Namespace) -> int:
     result = tune(args.algo, args.out, road=args.road, trials=args.trials, timeout_s=args.timeout_s,
                   timesteps=args.timesteps, eval_steps=args.eval_steps, eval_road=args.eval_road,
                   env_kwargs=env_kwargs, n_envs=args.n_envs, seed=args.seed,
-                  startup_trials=args.startup_trials, threads=args.threads, seeds=args.seeds)  # fmt: skip
+                  startup_trials=args.startup_trials, threads=args.threads, seeds=args.seeds,
+                  fixed=_assignments(args.sb3, "--sb3", None))  # fmt: skip
     if args.json:
         print(json.dumps(result, indent=2))
     else:

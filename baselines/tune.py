@@ -21,54 +21,76 @@ import csv
 import io
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from baselines.sb3_args import check_sb3_kwargs
 from descent_env.errors import check_number
 from descent_env.files import write_atomic
 
 NETS = {"small": [64, 64], "medium": [128, 128], "big": [256, 256]}
 
 
-def sample_ppo(trial) -> dict[str, Any]:
-    n_steps = trial.suggest_categorical("n_steps", [64, 128, 256, 512, 1024])
-    return {
-        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True),
-        "n_steps": n_steps,
-        "batch_size": trial.suggest_categorical("batch_size", [64, 128, 256, 512]),
-        "n_epochs": trial.suggest_categorical("n_epochs", [5, 10, 20]),
-        "gamma": trial.suggest_categorical("gamma", [0.98, 0.99, 0.995, 0.998]),
-        "gae_lambda": trial.suggest_categorical("gae_lambda", [0.9, 0.95, 0.98]),
-        "clip_range": trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3]),
-        "ent_coef": trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True),
-        "policy_kwargs": {
-            "net_arch": NETS[trial.suggest_categorical("net_arch", list(NETS))],
-            "log_std_init": trial.suggest_float("log_std_init", -2.0, 0.0),
-        },
-    }
+def _draw(fixed: dict[str, Any], space: dict[str, Callable[[str], Any]]) -> dict[str, Any]:
+    """Each argument of ``space`` suggested by its function (given the argument's name, which
+    Optuna's parameter takes), unless ``fixed`` holds it: a fixed argument is no dimension
+    of the search."""
+    return {name: fixed[name] if name in fixed else suggest(name) for name, suggest in space.items()}
 
 
-def _off_policy(trial) -> dict[str, Any]:
-    train_freq = trial.suggest_categorical("train_freq", [1, 4, 8])
-    return {
-        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 2e-3, log=True),
-        "batch_size": trial.suggest_categorical("batch_size", [128, 256, 512]),
-        "buffer_size": trial.suggest_categorical("buffer_size", [100_000, 300_000, 1_000_000]),
-        "learning_starts": trial.suggest_categorical("learning_starts", [1_000, 2_000, 5_000, 10_000]),
-        "gamma": trial.suggest_categorical("gamma", [0.98, 0.99, 0.995, 0.998]),
-        "tau": trial.suggest_categorical("tau", [0.005, 0.01, 0.02]),
-        "train_freq": train_freq,
-        "gradient_steps": train_freq,
-        "policy_kwargs": {"net_arch": NETS[trial.suggest_categorical("net_arch", list(NETS))]},
-    }
+def _with_fixed(drawn: dict[str, Any], policy: dict[str, Any], fixed: dict[str, Any]) -> dict[str, Any]:
+    """The drawn arguments with every fixed one over them, ``policy_kwargs`` merged key by key."""
+    return {**drawn, **fixed, "policy_kwargs": {**policy, **fixed.get("policy_kwargs", {})}}
 
 
-def sample_sac(trial) -> dict[str, Any]:
-    return _off_policy(trial)
+def sample_ppo(trial, fixed: dict[str, Any] | None = None) -> dict[str, Any]:
+    fixed = fixed or {}
+    drawn = _draw(fixed, {
+        "n_steps": lambda n: trial.suggest_categorical(n, [64, 128, 256, 512, 1024]),
+        "learning_rate": lambda n: trial.suggest_float(n, 1e-5, 1e-3, log=True),
+        "batch_size": lambda n: trial.suggest_categorical(n, [64, 128, 256, 512]),
+        "n_epochs": lambda n: trial.suggest_categorical(n, [5, 10, 20]),
+        "gamma": lambda n: trial.suggest_categorical(n, [0.98, 0.99, 0.995, 0.998]),
+        "gae_lambda": lambda n: trial.suggest_categorical(n, [0.9, 0.95, 0.98]),
+        "clip_range": lambda n: trial.suggest_categorical(n, [0.1, 0.2, 0.3]),
+        "ent_coef": lambda n: trial.suggest_float(n, 1e-8, 1e-2, log=True),
+    })  # fmt: skip
+    policy = _draw(fixed.get("policy_kwargs", {}), {
+        "net_arch": lambda n: NETS[trial.suggest_categorical(n, list(NETS))],
+        "log_std_init": lambda n: trial.suggest_float(n, -2.0, 0.0),
+    })  # fmt: skip
+    drawn = {"learning_rate": drawn["learning_rate"], **drawn}  # (drawn second, listed first)
+    return _with_fixed(drawn, policy, fixed)
 
 
-def sample_td3(trial) -> dict[str, Any]:
-    return _off_policy(trial) | {"action_noise_std": trial.suggest_float("action_noise_std", 0.05, 0.5)}
+def _off_policy(trial, fixed: dict[str, Any]) -> dict[str, Any]:
+    drawn = _draw(fixed, {
+        "train_freq": lambda n: trial.suggest_categorical(n, [1, 4, 8]),
+        "learning_rate": lambda n: trial.suggest_float(n, 1e-5, 2e-3, log=True),
+        "batch_size": lambda n: trial.suggest_categorical(n, [128, 256, 512]),
+        "buffer_size": lambda n: trial.suggest_categorical(n, [100_000, 300_000, 1_000_000]),
+        "learning_starts": lambda n: trial.suggest_categorical(n, [1_000, 2_000, 5_000, 10_000]),
+        "gamma": lambda n: trial.suggest_categorical(n, [0.98, 0.99, 0.995, 0.998]),
+        "tau": lambda n: trial.suggest_categorical(n, [0.005, 0.01, 0.02]),
+    })  # fmt: skip
+    drawn["train_freq"] = drawn.pop("train_freq")  # (drawn first, listed after tau)
+    if isinstance(drawn["train_freq"], int):  # a gradient step per env step, as the RL Zoo's
+        drawn["gradient_steps"] = drawn["train_freq"]
+    policy = _draw(fixed.get("policy_kwargs", {}), {
+        "net_arch": lambda n: NETS[trial.suggest_categorical(n, list(NETS))],
+    })  # fmt: skip
+    return _with_fixed(drawn, policy, fixed)
+
+
+def sample_sac(trial, fixed: dict[str, Any] | None = None) -> dict[str, Any]:
+    return _off_policy(trial, fixed or {})
+
+
+def sample_td3(trial, fixed: dict[str, Any] | None = None) -> dict[str, Any]:
+    fixed = fixed or {}
+    noise = {"action_noise_std": lambda n: trial.suggest_float(n, 0.05, 0.5)}
+    return _off_policy(trial, fixed) | _draw(fixed, noise)  # (drawn last, as before fixed arguments)
 
 
 SAMPLERS = {"ppo": sample_ppo, "sac": sample_sac, "td3": sample_td3}
@@ -129,12 +151,17 @@ def tune(
     startup_trials: int = 5,
     threads: int | None = None,
     seeds: int = 1,
+    fixed: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Search ``algo``'s hyperparameters on the train task ``road`` (see the module
     docstring); returns what ``OUT/best.json`` holds. ``threads``: torch's threads (two
     searches side by side on two cores: one each). ``seeds``: training seeds a trial
     (``seed``, ``seed + 1``, …; their runs in ``trials/NNNN/sK``, one seed's in
-    ``trials/NNNN``)."""
+    ``trials/NNNN``). ``fixed``: SB3 arguments every trial trains with (``descent train
+    --sb3``'s, ``policy_kwargs`` merged key by key), as the RL Zoo's hyperparameter file
+    fixes them: a searched argument given here is not searched; one outside the search
+    (``n_critics``, ``eval_target_actor``) is added. A study keeps its fixed arguments:
+    resuming it with others is refused."""
     import optuna
 
     from baselines.sweep import train_env
@@ -155,6 +182,8 @@ def tune(
     check_number("tune: startup_trials", startup_trials, 0, 10_000, integer=True)
     check_number("tune: threads", threads, 1, 256, integer=True, optional=True)
     check_number("tune: seeds", seeds, 1, 100, integer=True)
+    fixed = json.loads(json.dumps(fixed or {}))  # (as the study stores it: tuples as lists)
+    check_sb3_kwargs(algo, fixed, "tune: fixed")
     if seed + seeds - 1 > 2**31 - 1:
         raise ValueError(f"tune: seeds {seed} … {seed + seeds - 1} go past 2**31 - 1")
     if threads is not None:
@@ -166,7 +195,8 @@ def tune(
     base_road, kwargs = train_env(road, env_kwargs or {})
 
     def objective(trial) -> float:
-        params = SAMPLERS[algo](trial)
+        params = SAMPLERS[algo](trial, fixed)
+        check_sb3_kwargs(algo, params, f"tune: trial {trial.number}")  # (a fixed buffer under a batch)
         trial.set_user_attr("sb3", params)
         folder = out / "trials" / f"{trial.number:04d}"
         t0, bests, reported = time.perf_counter(), [], 0
@@ -202,7 +232,13 @@ def tune(
         raise ValueError(
             f"tune: {out / 'study.db'} scores {stored} seed(s) a trial; seeds {seeds} would mix them"
         )
+    stored = study.user_attrs.get("fixed", {} if study.trials else None)  # (a study before fixed: none)
+    if stored is not None and stored != fixed:
+        raise ValueError(
+            f"tune: {out / 'study.db'} fixes {json.dumps(stored)}; fixed {json.dumps(fixed)} would mix them"
+        )
     study.set_user_attr("seeds", seeds)
+    study.set_user_attr("fixed", fixed)
 
     def stoppable(trial) -> float:
         try:
@@ -243,6 +279,7 @@ def write_results(study, algo: str, road: str, out: Path) -> dict[str, Any]:
         "complete": len(done),
         "pruned": sum(t.state == states.PRUNED for t in study.trials),
         "failed": sum(t.state == states.FAIL for t in study.trials),
+        "fixed": study.user_attrs.get("fixed", {}),
     }
     if done:
         best = max(done, key=lambda t: t.value)

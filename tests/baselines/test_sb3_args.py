@@ -288,6 +288,32 @@ def test_a_searchs_draws_pass(algo) -> None:
         check_sb3_kwargs(algo, SAMPLERS[algo](study.ask()), f"trial of {algo}")
 
 
+def test_a_fixed_argument_is_no_dimension_of_the_search_and_is_trained_with() -> None:
+    import optuna
+
+    from baselines.tune import SAMPLERS
+
+    fixed = {"learning_rate": 3e-4, "train_freq": 2, "eval_target_actor": True,
+             "policy_kwargs": {"net_arch": [32, 32], "n_critics": 3}}  # fmt: skip
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    for _ in range(5):
+        trial = study.ask()
+        params = SAMPLERS["td3"](trial, fixed)
+        check_sb3_kwargs("td3", params, "trial of td3")
+        # Optuna's own record of what it searched: none of the fixed arguments
+        assert set(trial.params) == {"batch_size", "buffer_size", "learning_starts", "gamma", "tau",
+                                     "action_noise_std"}  # fmt: skip
+        assert params["learning_rate"] == 3e-4 and params["eval_target_actor"] is True
+        assert params["train_freq"] == params["gradient_steps"] == 2
+        assert params["policy_kwargs"] == {"net_arch": [32, 32], "n_critics": 3}
+        assert params["batch_size"] == trial.params["batch_size"]
+    trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)).ask()  # (PPO's own choices)
+    params = SAMPLERS["ppo"](trial, {"policy_kwargs": {"log_std_init": -1.0}, "gamma": 0.99})
+    assert "log_std_init" not in trial.params and "gamma" not in trial.params and "net_arch" in trial.params
+    assert params["policy_kwargs"]["log_std_init"] == -1.0 and params["gamma"] == 0.99
+    assert len(params["policy_kwargs"]["net_arch"]) == 2
+
+
 def test_clipped_targets_are_refused_with_shaped_rewards_by_train_and_a_sweep_row(tmp_path) -> None:
     from baselines.sweep import load_sweep
     from baselines.train import train

@@ -436,6 +436,40 @@ def test_a_search_over_two_seeds_scores_the_mean_of_their_best_evaluations(tmp_p
         tune("ppo", tmp_path / "other", seeds=0)
 
 
+def test_a_search_trains_every_trial_with_its_fixed_arguments_and_keeps_them(tmp_path) -> None:
+    pytest.importorskip("optuna")
+    from baselines.tune import tune
+
+    kwargs = {"timesteps": 256, "eval_steps": 128, "n_envs": 2, "startup_trials": 1, "road": "procedural",
+              "env_kwargs": {"procedural_pool": 4}}  # fmt: skip
+    fixed = {"n_steps": 64, "policy_kwargs": {"net_arch": [16, 16]}}
+    result = tune("ppo", tmp_path, trials=1, fixed=fixed, **kwargs)
+    assert result["fixed"] == fixed and result["sb3"]["n_steps"] == 64
+    # the reference: the trial's run as train recorded it
+    meta = json.loads((tmp_path / "trials" / "0000" / "meta.json").read_text())
+    assert meta["sb3_kwargs"]["n_steps"] == 64 and meta["sb3_kwargs"]["policy_kwargs"]["net_arch"] == [16, 16]
+    with pytest.raises(ValueError, match=r'fixes \{"n_steps": 64.*; fixed \{\} would mix them'):
+        tune("ppo", tmp_path, trials=1, **kwargs)
+    with pytest.raises(ValueError, match=r"tune: fixed\.learning_rate: .*nan"):
+        tune("ppo", tmp_path / "other", fixed={"learning_rate": float("nan")})
+    with pytest.raises(ValueError, match=r"tune: fixed: unknown field\(s\) \['n_critics'\]"):
+        tune("ppo", tmp_path / "other", fixed={"n_critics": 2})
+    assert not (tmp_path / "other").exists()
+
+
+def test_descent_tune_refuses_a_bad_fixed_argument_with_exit_status_2(tmp_path, capsys) -> None:
+    pytest.importorskip("optuna")
+    from descent_env.cli import main
+
+    base = ["tune", "td3", "--out", str(tmp_path / "study"), "--trials", "1"]
+    for value, message in (("learning_rate=inf", "tune: fixed.learning_rate 'inf': give a number"),
+                           ("policy_kwargs=[1]", "tune: fixed.policy_kwargs: must be a table"),
+                           ("tau", "--sb3 'tau': expected NAME=VALUE")):  # fmt: skip
+        assert main([*base, "--sb3", value]) == 2
+        assert message in capsys.readouterr().err
+    assert list((tmp_path / "study").iterdir()) == []  # (the CLI makes --out; no study in it)
+
+
 @pytest.mark.parametrize("stop", [SystemExit(143), KeyboardInterrupt()], ids=["sigterm", "ctrl-c"])
 def test_a_search_stopped_in_a_trial_marks_it_failed_not_running(tmp_path, monkeypatch, stop) -> None:
     """SIGTERM reaches a trial as the CLI's SystemExit, which Optuna does not catch: the
