@@ -25,7 +25,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from baselines.sb3_args import check_sb3_kwargs
+from baselines.sb3_args import check_sb3_kwargs, check_sb3_with_env
 from descent_env.errors import check_number
 from descent_env.files import write_atomic
 
@@ -75,8 +75,7 @@ def _off_policy(trial, fixed: dict[str, Any]) -> dict[str, Any]:
         "tau": lambda n: trial.suggest_categorical(n, [0.005, 0.01, 0.02]),
     })  # fmt: skip
     drawn["train_freq"] = drawn.pop("train_freq")  # (drawn first, listed after tau)
-    if isinstance(drawn["train_freq"], int):  # a gradient step per env step, as the RL Zoo's
-        drawn["gradient_steps"] = drawn["train_freq"]
+    drawn["gradient_steps"] = drawn["train_freq"]  # a gradient step per env step, as the RL Zoo's
     policy = _draw(fixed.get("policy_kwargs", {}), {
         "net_arch": lambda n: NETS[trial.suggest_categorical(n, list(NETS))],
     })  # fmt: skip
@@ -157,15 +156,16 @@ def tune(
     docstring); returns what ``OUT/best.json`` holds. ``threads``: torch's threads (two
     searches side by side on two cores: one each). ``seeds``: training seeds a trial
     (``seed``, ``seed + 1``, …; their runs in ``trials/NNNN/sK``, one seed's in
-    ``trials/NNNN``). ``fixed``: SB3 arguments every trial trains with (``descent train
-    --sb3``'s, ``policy_kwargs`` merged key by key), as the RL Zoo's hyperparameter file
-    fixes them: a searched argument given here is not searched; one outside the search
-    (``n_critics``, ``eval_target_actor``) is added. A study keeps its fixed arguments:
+    ``trials/NNNN``). ``fixed``: SB3 arguments every trial trains with (as ``descent train
+    --sb3``'s), as the RL Zoo's hyperparameter file fixes them: a searched argument given
+    here is not searched; one outside the search (``policy_kwargs.n_critics``,
+    ``eval_target_actor``) is added; a fixed ``policy_kwargs`` is merged key by key with
+    the drawn one. A study keeps its fixed arguments:
     resuming it with others is refused."""
     import optuna
 
     from baselines.sweep import train_env
-    from baselines.train import train
+    from baselines.train import _plain, train
     from descent_env.bench.suite import TRAIN, tasks
 
     if algo not in SAMPLERS:
@@ -182,8 +182,8 @@ def tune(
     check_number("tune: startup_trials", startup_trials, 0, 10_000, integer=True)
     check_number("tune: threads", threads, 1, 256, integer=True, optional=True)
     check_number("tune: seeds", seeds, 1, 100, integer=True)
-    fixed = json.loads(json.dumps(fixed or {}))  # (as the study stores it: tuples as lists)
-    check_sb3_kwargs(algo, fixed, "tune: fixed")
+    check_sb3_kwargs(algo, fixed or {}, "tune: fixed")
+    fixed = json.loads(json.dumps(_plain(fixed or {})))  # (as the study stores it: tuples as lists)
     if seed + seeds - 1 > 2**31 - 1:
         raise ValueError(f"tune: seeds {seed} … {seed + seeds - 1} go past 2**31 - 1")
     if threads is not None:
@@ -191,13 +191,14 @@ def tune(
 
         torch.set_num_threads(threads)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     base_road, kwargs = train_env(road, env_kwargs or {})
+    check_sb3_with_env(fixed, kwargs, "tune: fixed")
+    out.mkdir(parents=True, exist_ok=True)
 
     def objective(trial) -> float:
         params = SAMPLERS[algo](trial, fixed)
+        trial.set_user_attr("sb3", params)  # (listed in trials.csv, failed or not)
         check_sb3_kwargs(algo, params, f"tune: trial {trial.number}")  # (a fixed buffer under a batch)
-        trial.set_user_attr("sb3", params)
         folder = out / "trials" / f"{trial.number:04d}"
         t0, bests, reported = time.perf_counter(), [], 0
         for k in range(seeds):

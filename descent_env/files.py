@@ -38,23 +38,23 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     ends without an error, removed otherwise (SIGINT and SIGTERM-as-exception included).
     The file gets the mode a plain ``open`` would give it (an existing file's, else 0666
     less the umask), not ``mkstemp``'s owner-only 0600. A symlink at ``path`` is kept: the
-    file it points to (dangling or not, through any chain of links) is the one replaced, as
-    ``open`` would write through it."""
-    path = Path(path)
-    if path.is_symlink():
-        path = Path(os.path.realpath(path))
+    file it points to (through any chain of links; made, with its folder, where the link
+    dangles) is the one replaced. The temporary ends in ``path``'s own suffixes (``.npz``),
+    which writers such as NumPy's append where they are missing."""
+    given = Path(path)
+    path = Path(os.path.realpath(given)) if given.is_symlink() else given
     path.parent.mkdir(parents=True, exist_ok=True)
+    try:  # before the block: a path that cannot be written (a loop of links) loses no work
+        mode = path.stat().st_mode & 0o777  # (not setuid/setgid/sticky: open() keeps none)
+    except FileNotFoundError:
+        mode = 0o666 & ~_umask(path.parent)
     fd, tmp = tempfile.mkstemp(
-        prefix=f".{path.name}.", suffix=".tmp" + "".join(path.suffixes), dir=path.parent
+        prefix=f".{path.name}.", suffix=".tmp" + "".join(given.suffixes), dir=path.parent
     )
     os.close(fd)
     tmp = Path(tmp)
     try:
         yield tmp
-        try:
-            mode = path.stat().st_mode & 0o777  # (not setuid/setgid/sticky: open() keeps none)
-        except FileNotFoundError:
-            mode = 0o666 & ~_umask(path.parent)
         os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
@@ -74,12 +74,13 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
 
 def replace_folder(new: str | Path, final: str | Path) -> Path:
     """Move the complete folder ``new`` to ``final``, replacing a folder there whole: the
-    old one is renamed aside first and deleted only after the new one is in place. ``new``
+    old one is renamed aside first and deleted only after the new one is in place (a
+    symlink there is replaced by the folder, the folder it pointed to left as it was). ``new``
     gets the mode ``mkdir`` would give (0777 less the umask; ``mkdtemp``'s is 0700)."""
     new, final = Path(new), Path(final)
     os.chmod(new, 0o777 & ~_umask(new.parent))
     old = None
-    if final.exists():
+    if final.exists() or final.is_symlink():
         old = final.with_name(f".{final.name}.old-{os.getpid()}")
         os.replace(final, old)
     try:
@@ -88,6 +89,8 @@ def replace_folder(new: str | Path, final: str | Path) -> Path:
         if old is not None:
             os.replace(old, final)
         raise
-    if old is not None:
+    if old is not None and old.is_symlink():
+        old.unlink()
+    elif old is not None:
         shutil.rmtree(old, ignore_errors=True)
     return final

@@ -442,9 +442,12 @@ def test_a_search_trains_every_trial_with_its_fixed_arguments_and_keeps_them(tmp
 
     kwargs = {"timesteps": 256, "eval_steps": 128, "n_envs": 2, "startup_trials": 1, "road": "procedural",
               "env_kwargs": {"procedural_pool": 4}}  # fmt: skip
-    fixed = {"n_steps": 64, "policy_kwargs": {"net_arch": [16, 16]}}
+    fixed = {"n_steps": np.int64(64), "policy_kwargs": {"net_arch": (16, 16)}}  # (NumPy, a tuple: as JSON)
     result = tune("ppo", tmp_path, trials=1, fixed=fixed, **kwargs)
-    assert result["fixed"] == fixed and result["sb3"]["n_steps"] == 64
+    assert (
+        result["fixed"] == {"n_steps": 64, "policy_kwargs": {"net_arch": [16, 16]}}
+        and result["sb3"]["n_steps"] == 64
+    )
     # the reference: the trial's run as train recorded it
     meta = json.loads((tmp_path / "trials" / "0000" / "meta.json").read_text())
     assert meta["sb3_kwargs"]["n_steps"] == 64 and meta["sb3_kwargs"]["policy_kwargs"]["net_arch"] == [16, 16]
@@ -454,6 +457,8 @@ def test_a_search_trains_every_trial_with_its_fixed_arguments_and_keeps_them(tmp
         tune("ppo", tmp_path / "other", fixed={"learning_rate": float("nan")})
     with pytest.raises(ValueError, match=r"tune: fixed: unknown field\(s\) \['n_critics'\]"):
         tune("ppo", tmp_path / "other", fixed={"n_critics": 2})
+    with pytest.raises(ValueError, match=r"tune: fixed\.clip_q_target: clips the targets at 0"):
+        tune("td3", tmp_path / "other", fixed={"clip_q_target": True}, env_kwargs={"qss_shaping": True})
     assert not (tmp_path / "other").exists()
 
 

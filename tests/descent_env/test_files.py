@@ -64,16 +64,43 @@ def test_a_folder_moved_into_place_has_mkdir_s_mode(tmp_path) -> None:
 
 
 def test_a_symlink_is_kept_and_its_target_rewritten(tmp_path) -> None:
-    target = tmp_path / "real" / "config.toml"
+    import numpy as np
+
+    target = tmp_path / "real" / "config-v2"  # no suffix: the link's own is the temporary's
     target.parent.mkdir()
     target.write_text("old")
-    link = tmp_path / "config.toml"
-    link.symlink_to(target)
-    write_atomic(link, "new")
-    assert link.is_symlink() and link.resolve() == target
-    assert target.read_text() == "new"
+    os.chmod(target, 0o640)
+    (tmp_path / "links").mkdir()
+    hop = tmp_path / "links" / "hop"
+    hop.symlink_to(Path("..") / "real" / "config-v2")  # relative, from another folder
+    link = tmp_path / "table.npz"
+    link.symlink_to(Path("links") / "hop")  # a chain of two
+    with atomic_path(link) as tmp:
+        np.savez_compressed(tmp, x=np.arange(3))  # (NumPy appends .npz to a name without it)
+    assert link.is_symlink() and hop.is_symlink() and link.resolve() == target
+    assert list(np.load(target)["x"]) == [0, 1, 2] and _mode(target) == 0o640
     dangling = tmp_path / "later.toml"
     dangling.symlink_to(tmp_path / "real" / "later.toml")
     write_atomic(dangling, "first")
     assert dangling.is_symlink() and (tmp_path / "real" / "later.toml").read_text() == "first"
-    assert sorted(p.name for p in target.parent.iterdir()) == ["config.toml", "later.toml"]
+    assert sorted(p.name for p in target.parent.iterdir()) == ["config-v2", "later.toml"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["later.toml", "links", "real", "table.npz"]
+    loop = tmp_path / "loop"
+    loop.symlink_to(loop)
+    with pytest.raises(OSError), atomic_path(loop):
+        raise AssertionError("a path that cannot be written is refused before the block")
+
+
+def test_a_folder_replacing_a_symlink_leaves_its_target_and_no_debris(tmp_path) -> None:
+    import tempfile
+
+    kept = tmp_path / "2026-12-21"
+    kept.mkdir()
+    (kept / "result.json").write_text("{}")
+    (tmp_path / "latest").symlink_to(kept.name)
+    new = Path(tempfile.mkdtemp(dir=tmp_path))
+    (new / "result.json").write_text("[]")
+    final = replace_folder(new, tmp_path / "latest")
+    assert not final.is_symlink() and (final / "result.json").read_text() == "[]"
+    assert (kept / "result.json").read_text() == "{}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["2026-12-21", "latest"]
