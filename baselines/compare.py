@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 from typing import Any
@@ -12,6 +11,7 @@ import numpy as np
 from baselines.controllers import env_for, make_controller, solve_for_env
 from baselines.rollout import rollout, summarise
 from descent_env.env import DescentEnv
+from descent_env.files import write_atomic, write_csv
 
 
 def compare(
@@ -66,12 +66,9 @@ def compare(
     if out is not None:
         folder = Path(out)
         folder.mkdir(parents=True, exist_ok=True)
-        with (folder / "compare.csv").open("w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        write_csv(folder / "compare.csv", rows)
         result["figures"] = [str(p) for p in plot_compare(env, optimum, traces, folder)]
-        (folder / "compare.json").write_text(json.dumps(result, indent=2, default=str))
+        write_atomic(folder / "compare.json", json.dumps(result, indent=2, default=str))
     env.close()
     return result
 

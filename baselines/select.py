@@ -1,6 +1,7 @@
 """Checkpoint selection: every model a run saved (its checkpoints and its final model)
 ridden deterministically on evaluation tasks; the one with the highest total return is
-copied to ``RUN/selected/model.zip`` beside ``RUN/selected/selection.json``.
+copied to ``RUN/selected/model.zip`` beside ``RUN/selected/selection.json`` (the folder
+replaced whole: never one new file beside an old one).
 
 A PPO policy's deterministic ride can flip between a finish and a crash from one
 checkpoint to the next (docs/BASELINES.md), so the final model is a lottery ticket; this is
@@ -19,11 +20,13 @@ from __future__ import annotations
 import json
 import re
 import shutil
+import tempfile
 from pathlib import Path
 from typing import Any
 
 from baselines.executor import LocalExecutor
 from baselines.train import META, env_kwargs_from_json, env_kwargs_to_json
+from descent_env.files import replace_folder
 
 _TASK_FIELDS = ("env_kwargs", "episodes", "seed", "finish_rate", "mean_time_s", "mean_return")
 HELD_OUT_SEED = 30_000  # seeds of held-out procedural episodes (the training pool uses 0..K-1)
@@ -98,9 +101,12 @@ def select_checkpoint(run: str | Path, tasks: list[dict], executor=None) -> dict
             }
         )
     best = max(rows, key=lambda r: (r["total_return"], r["steps"]))
-    folder = Path(run) / "selected"
-    folder.mkdir(exist_ok=True)
-    shutil.copyfile(best["model"], folder / "model.zip")
     selection = {"selected": {k: v for k, v in best.items() if k != "tasks"}, "models": rows}
-    (folder / "selection.json").write_text(json.dumps(selection, indent=2))
+    new = Path(tempfile.mkdtemp(prefix=".selected.", dir=run))  # the pair replaced whole, never one alone
+    try:
+        shutil.copyfile(best["model"], new / "model.zip")
+        (new / "selection.json").write_text(json.dumps(selection, indent=2))
+        replace_folder(new, Path(run) / "selected")
+    finally:
+        shutil.rmtree(new, ignore_errors=True)  # (nothing left once moved into place)
     return selection

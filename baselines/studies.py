@@ -14,7 +14,6 @@ processes and Ray run the same code.
 
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -23,6 +22,7 @@ import numpy as np
 
 from baselines.executor import LocalExecutor
 from baselines.train import env_kwargs_from_json, env_kwargs_to_json
+from descent_env.files import write_atomic, write_csv
 from descent_env.physics.params import RiderBike
 
 
@@ -64,11 +64,8 @@ def _write(rows: list[dict], folder: Path, name: str) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     flat = [{k: v for k, v in r.items() if not isinstance(v, dict)} for r in rows]
     keys = list(dict.fromkeys(k for r in flat for k in r))
-    with (folder / f"{name}.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(flat)
-    (folder / f"{name}.json").write_text(json.dumps(rows, indent=2, default=str))
+    write_csv(folder / f"{name}.csv", flat, keys)
+    write_atomic(folder / f"{name}.json", json.dumps(rows, indent=2, default=str))
     return [folder / f"{name}.csv", folder / f"{name}.json"]
 
 

@@ -5,6 +5,8 @@ half of one); a run folder is replaced whole."""
 from __future__ import annotations
 
 import contextlib
+import csv
+import io
 import os
 import shutil
 import tempfile
@@ -70,6 +72,16 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
         else:
             tmp.write_bytes(data)
     return Path(path)
+
+
+def write_csv(path: str | Path, rows: list[dict], fieldnames: list[str] | None = None) -> Path:
+    """``rows`` as CSV atomically: a header of ``fieldnames`` (default: the first row's
+    keys), then one line a row (csv's own line ends, written as they are)."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]) if fieldnames is None else fieldnames)
+    w.writeheader()
+    w.writerows(rows)
+    return write_atomic(path, buf.getvalue().encode("utf-8"))
 
 
 def replace_folder(new: str | Path, final: str | Path) -> Path:

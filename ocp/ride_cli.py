@@ -4,7 +4,6 @@ into line choice and speed/braking, per corner."""
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from dataclasses import replace
@@ -13,6 +12,7 @@ from pathlib import Path
 from descent_env.cli.args import number, output_dir
 from descent_env.cli.ride import add_ride_arguments, gates, ride_commands
 from descent_env.errors import RoadDataError
+from descent_env.files import write_atomic, write_csv
 from descent_env.physics.params import PRESETS, preset
 
 
@@ -38,14 +38,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="write analysis.json, runs/segments/corners CSV and figures",
     )
     p.set_defaults(func=_analyse)
-
-
-def _write_csv(path: Path, rows: list[dict]) -> Path:
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    return path
 
 
 def _analyse(args: argparse.Namespace) -> int:
@@ -82,9 +74,9 @@ def _analyse(args: argparse.Namespace) -> int:
         folder.mkdir(parents=True, exist_ok=True)
         scalar = [{k: v for k, v in r.items() if not isinstance(v, (dict, list))} for r in rows]
         files = [
-            _write_csv(folder / "runs.csv", scalar),
-            _write_csv(folder / "segments.csv", [{"run": r["run"]} | s for r in rows for s in r["segments"]]),
-            _write_csv(folder / "corners.csv", [{"run": r["run"]} | c for r in rows for c in r["corners"]]),
+            write_csv(folder / "runs.csv", scalar),
+            write_csv(folder / "segments.csv", [{"run": r["run"]} | s for r in rows for s in r["segments"]]),
+            write_csv(folder / "corners.csv", [{"run": r["run"]} | c for r in rows for c in r["corners"]]),
             plot_loss_split(rows, folder / "loss_split.png", f"{road.name}: where each run loses time"),
         ]
         for i, a in enumerate(analyses, 1):
@@ -92,7 +84,7 @@ def _analyse(args: argparse.Namespace) -> int:
             gg_title = f"{road.name}, run {i}: grip used, 90th percentile {rows[i - 1]['grip_usage_p90']:.2f}"
             files.append(plot_ride_gg(road, a, env, folder / f"run_{i:02d}_gg.png", gg_title))
         out["files"] = [str(f) for f in files]
-        (folder / "analysis.json").write_text(json.dumps(out, indent=2))
+        write_atomic(folder / "analysis.json", json.dumps(out, indent=2))
     if args.json:
         print(json.dumps(out, indent=2))
     else:

@@ -158,7 +158,7 @@ SENSITIVITY = {
 def sensitivity_figures(base: RiderBike, folder: Path, speed_mps: float = 10.0) -> list[Path]:
     """One figure per parameter: its values as curves, optimal braking beside front
     brake only. Shape parameters get their own (small, single-μ) tables."""
-    from descent_env.figures import draw_gg, pyplot
+    from descent_env.figures import draw_gg, pyplot, save_figure
 
     plt = pyplot()
     folder.mkdir(parents=True, exist_ok=True)
@@ -183,8 +183,5 @@ def sensitivity_figures(base: RiderBike, folder: Path, speed_mps: float = 10.0) 
                 draw_gg(ax, ax_, ay_, f"{name} = {value:g}")
             ax.set_title(f"{braking.replace('_', ' ')} braking, v = {speed_mps:g} m/s", fontsize=10)
             ax.legend(fontsize=8)
-        path = folder / f"gg_sensitivity_{name}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save_figure(fig, folder / f"gg_sensitivity_{name}.png"))
     return paths

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from descent_env.errors import RoadDataError
+from descent_env.files import write_atomic
 from descent_env.road.geodesy import latlon_to_local
 from descent_env.road.text import read_text
 
@@ -247,9 +248,7 @@ def write_gpx(track: Track, path: str | Path, start_utc: str = "2026-01-01T00:00
     gpx = gpxpy.gpx.GPX()
     gpx.tracks.append(gpxpy.gpx.GPXTrack())
     gpx.tracks[0].segments.append(segment)
-    path = Path(path)
-    path.write_text(gpx.to_xml(version="1.1"), encoding="utf-8")
-    return path
+    return write_atomic(path, gpx.to_xml(version="1.1"))
 
 
 def read_kml(path: str | Path) -> Track:

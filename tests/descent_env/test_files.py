@@ -104,3 +104,16 @@ def test_a_folder_replacing_a_symlink_leaves_its_target_and_no_debris(tmp_path) 
     assert not final.is_symlink() and (final / "result.json").read_text() == "[]"
     assert (kept / "result.json").read_text() == "{}"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["2026-12-21", "latest"]
+
+
+def test_rows_written_as_csv_read_back_as_written(tmp_path) -> None:
+    import csv
+
+    from descent_env.files import write_csv
+
+    rows = [{"run": 1, "note": 'a "quoted", comma'}, {"run": 2, "note": "two\nlines"}]
+    path = write_csv(tmp_path / "runs.csv", rows, ["note", "run"])
+    with path.open(newline="") as f:
+        assert list(csv.DictReader(f)) == [{"note": r["note"], "run": str(r["run"])} for r in rows]
+    assert path.read_bytes().startswith(b"note,run\r\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["runs.csv"]
