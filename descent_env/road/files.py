@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from descent_env.errors import RoadDataError, check_finite
+from descent_env.files import atomic_path
 from descent_env.road.fit import Smoothing, bank_from_bounds, fit_ribbon
 from descent_env.road.geometry import project_to_polyline
 from descent_env.road.ribbon import Road, SmoothingReport
@@ -297,13 +298,14 @@ def read_tum_ribbon_columns(cols: dict[str, np.ndarray], *, name: str, where: st
 
 
 def write_tum_ribbon(road: Road, path: str | Path) -> None:
-    """Write ``road`` in the TUM 3D ribbon CSV format (right width negative)."""
+    """Write ``road`` in the TUM 3D ribbon CSV format (right width negative), atomically."""
     table = np.column_stack([
         road.s_m, road.x_m, road.y_m, road.z_m, road.heading_rad, road.pitch_rad, road.bank_rad,
         road.dheading_radpm, road.dpitch_radpm, road.dbank_radpm, -road.width_right_m,
         road.width_left_m, road.omega_x, road.omega_y, road.omega_z,
     ])  # fmt: skip
-    np.savetxt(path, table, delimiter=",", header=",".join(TUM_RIBBON_COLUMNS), comments="", fmt="%.9g")
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, table, delimiter=",", header=",".join(TUM_RIBBON_COLUMNS), comments="", fmt="%.9g")
 
 
 # ---------------------------------------------------------------------- helpers
