@@ -4,7 +4,9 @@ evaluations trail the median of earlier trials at the same step is stopped, once
 of its evaluations are in: :func:`median_pruner`), a budget in
 trials and wall time, and the study in SQLite (``OUT/study.db``) so that a search can be
 resumed or run by several processes at once (each with its own ``seed``: the sampler's
-seed, and the first training seed). Trained on the benchmark's train split only.
+seed, and the first training seed; a resumed study's sampler is seeded from ``seed`` and
+the number of trials it holds, so that its start-up draws are not those of its first
+trials again). Trained on the benchmark's train split only.
 
 The objective is the best held-out evaluation return of the trial (minus the time on the
 eval road, crash penalties included), the model the benchmark's sweeps score (``model =
@@ -24,6 +26,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from baselines.sb3_args import check_sb3_kwargs, check_sb3_with_env
 from descent_env.errors import check_number
@@ -228,6 +232,9 @@ def tune(
         sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=startup_trials),
         pruner=median_pruner(startup_trials, timesteps // eval_steps),
     )
+    if study.trials:  # resumed: seeded anew, or its start-up trials would be drawn again, each one
+        resumed = np.random.SeedSequence([seed, len(study.trials)]).generate_state(1)[0]
+        study.sampler = optuna.samplers.TPESampler(seed=int(resumed), n_startup_trials=startup_trials)
     stored = study.user_attrs.get("seeds", 1 if study.trials else None)  # (a study before seeds: one)
     if stored is not None and stored != seeds:
         raise ValueError(

@@ -3,6 +3,7 @@ gives), reused and refused; the same on a local Ray; Optuna's search and its pru
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 from pathlib import Path
@@ -390,7 +391,7 @@ def test_a_tiny_optuna_search_writes_its_best_and_resumes(tmp_path) -> None:
         "timesteps": 256,
         "eval_steps": 128,
         "n_envs": 2,
-        "startup_trials": 1,
+        "startup_trials": 4,  # (every trial a random draw)
         "road": "procedural",
         "env_kwargs": {"procedural_pool": 4},
     }
@@ -401,6 +402,9 @@ def test_a_tiny_optuna_search_writes_its_best_and_resumes(tmp_path) -> None:
     assert set(best["sb3"]) >= {"learning_rate", "n_steps", "gamma", "policy_kwargs"}
     again = tune("ppo", tmp_path, **{**kwargs, "trials": 1})  # the same study, one trial more
     assert again["trials"] == 3 and len((tmp_path / "trials.csv").read_text().splitlines()) == 4
+    with (tmp_path / "trials.csv").open(newline="") as f:
+        drawn = [row["sb3"] for row in csv.DictReader(f)]
+    assert len(set(drawn)) == 3  # resumed with the same seed, no trial is drawn twice
     with pytest.raises(ValueError, match="road 'redebus' is not a train task"):
         tune("ppo", tmp_path, road="redebus")
     with pytest.raises(ValueError, match="timeout_s: must"):
