@@ -34,6 +34,9 @@ from descent_env.errors import check_number
 from descent_env.files import write_atomic
 
 NETS = {"small": [64, 64], "medium": [128, 128], "big": [256, 256]}
+#: random draws of the search the fixed arguments are checked with before a study begins
+#: (each categorical choice of a search, at most five, is missed by all 64 with p < 1e-6)
+PROBE_DRAWS = 64
 
 
 def _draw(fixed: dict[str, Any], space: dict[str, Callable[[str], Any]]) -> dict[str, Any]:
@@ -197,12 +200,15 @@ def tune(
     out = Path(out)
     base_road, kwargs = train_env(road, env_kwargs or {})
     check_sb3_with_env(fixed, kwargs, "tune: fixed")
+    probe = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))  # (in memory)
+    for _ in range(PROBE_DRAWS):  # a fixed buffer under a drawn batch: refused now, not trial by trial
+        check_sb3_kwargs(algo, SAMPLERS[algo](probe.ask(), fixed), "tune: fixed, with the search's draws")
     out.mkdir(parents=True, exist_ok=True)
 
     def objective(trial) -> float:
         params = SAMPLERS[algo](trial, fixed)
         trial.set_user_attr("sb3", params)  # (listed in trials.csv, failed or not)
-        check_sb3_kwargs(algo, params, f"tune: trial {trial.number}")  # (a fixed buffer under a batch)
+        check_sb3_kwargs(algo, params, f"tune: trial {trial.number}")
         folder = out / "trials" / f"{trial.number:04d}"
         t0, bests, reported = time.perf_counter(), [], 0
         for k in range(seeds):

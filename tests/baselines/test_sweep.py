@@ -461,6 +461,10 @@ def test_a_search_trains_every_trial_with_its_fixed_arguments_and_keeps_them(tmp
         tune("ppo", tmp_path / "other", fixed={"learning_rate": float("nan")})
     with pytest.raises(ValueError, match=r"tune: fixed: unknown field\(s\) \['n_critics'\]"):
         tune("ppo", tmp_path / "other", fixed={"n_critics": 2})
+    with pytest.raises(
+        ValueError, match=r"tune: fixed, with the search's draws\.buffer_size: must hold a batch"
+    ):
+        tune("td3", tmp_path / "other", trials=1, fixed={"buffer_size": 200}, **kwargs)  # (batches 128-512)
     with pytest.raises(ValueError, match=r"tune: fixed\.clip_q_target: clips the targets at 0"):
         tune("td3", tmp_path / "other", fixed={"clip_q_target": True}, env_kwargs={"qss_shaping": True})
     assert not (tmp_path / "other").exists()
