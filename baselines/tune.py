@@ -200,6 +200,7 @@ def tune(
     out = Path(out)
     base_road, kwargs = train_env(road, env_kwargs or {})
     check_sb3_with_env(fixed, kwargs, "tune: fixed")
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
     probe = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))  # (in memory)
     for _ in range(PROBE_DRAWS):  # a fixed buffer under a drawn batch: refused now, not trial by trial
         check_sb3_kwargs(algo, SAMPLERS[algo](probe.ask(), fixed), "tune: fixed, with the search's draws")
@@ -229,7 +230,6 @@ def tune(
         trial.set_user_attr("seed_bests", bests)
         return sum(bests) / len(bests)
 
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(
         study_name=f"{algo}-{road}",
         storage=f"sqlite:///{out / 'study.db'}",
