@@ -208,8 +208,7 @@ def tune(
 
     def objective(trial) -> float:
         params = SAMPLERS[algo](trial, fixed)
-        trial.set_user_attr("sb3", params)  # (listed in trials.csv, failed or not)
-        check_sb3_kwargs(algo, params, f"tune: trial {trial.number}")
+        trial.set_user_attr("sb3", params)  # (listed in trials.csv, failed or not: train checks them)
         folder = out / "trials" / f"{trial.number:04d}"
         t0, bests, reported = time.perf_counter(), [], 0
         for k in range(seeds):
