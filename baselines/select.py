@@ -7,8 +7,10 @@ A PPO policy's deterministic ride can flip between a finish and a crash from one
 checkpoint to the next (docs/BASELINES.md), so the final model is a lottery ticket; this is
 the EvalCallback's best-model rule applied after training, on tasks of the user's choice
 (the training road itself, held-out procedural roads), with every evaluation kept. Each
-model is ridden as saved, with its actor (TD3's averaged target actor, which a run with
-``eval_target_actor`` evaluates, is not among them).
+model is ridden as saved, with its actor; on a TD3 run trained with ``eval_target_actor``
+each is ridden with its Polyak-averaged target actor instead, the actor that run's
+evaluations rode, and the selected file holds it in the actor slot, as ``RUN/best`` does
+(:mod:`baselines.target_actor`).
 
 Tasks are env options (as :class:`~descent_env.env.EnvConfig` fields) with a number of
 episodes and a seed; the return of an episode is minus its time (crash and stall penalties
@@ -25,7 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from baselines.executor import LocalExecutor
-from baselines.train import META, env_kwargs_from_json, env_kwargs_to_json
+from baselines.target_actor import write_averaged
+from baselines.train import META, env_kwargs_from_json, env_kwargs_to_json, run_meta
 from descent_env.files import replace_folder
 
 _TASK_FIELDS = ("env_kwargs", "episodes", "seed", "finish_rate", "mean_time_s", "mean_return")
@@ -76,37 +79,50 @@ def procedural_task(run: str | Path, episodes: int, seed: int = HELD_OUT_SEED) -
 def select_checkpoint(run: str | Path, tasks: list[dict], executor=None) -> dict:
     """Ride every model of ``run`` on ``tasks``; copy the best (highest total return; the
     later model on a tie) to ``run/selected``. Returns the selection (also written as
-    ``selection.json``): per model its steps, total return, finishes and per-task results."""
+    ``selection.json``): per model its steps, total return, finishes and per-task results,
+    and which actor rode (``"actor"``: ``"saved"``, or ``"averaged"`` on a run trained
+    with ``eval_target_actor``)."""
     from baselines.studies import rollout_task
 
     if not tasks:
         raise ValueError("select_checkpoint: no evaluation tasks given")
     executor = executor or LocalExecutor()
-    models = run_models(run)
-    jobs = [{**t, "controller": f"sb3:{path}"} for _, path in models for t in tasks]
-    results = executor.map(rollout_task, jobs)
-    rows = []
-    for i, (steps, path) in enumerate(models):
-        mine = results[i * len(tasks) : (i + 1) * len(tasks)]
-        if errors := [r["error"] for r in mine if "error" in r]:
-            raise RuntimeError(f"{path}: evaluation failed: {errors[0]}")
-        rows.append(
-            {
-                "steps": steps,
-                "model": str(path),
-                "total_return": sum(r["mean_return"] * r["episodes"] for r in mine),
-                "finished": sum(round(r["finish_rate"] * r["episodes"]) for r in mine),
-                "episodes": sum(r["episodes"] for r in mine),
-                "tasks": [{k: r[k] for k in _TASK_FIELDS} for r in mine],
-            }
-        )
-    best = max(rows, key=lambda r: (r["total_return"], r["steps"]))
-    selection = {"selected": {k: v for k, v in best.items() if k != "tasks"}, "models": rows}
-    new = Path(tempfile.mkdtemp(prefix=".selected.", dir=run))  # the pair replaced whole, never one alone
+    run, models = Path(run), run_models(run)
+    averaged = run_meta(run)["sb3_kwargs"].get("eval_target_actor") is True
+    work = Path(tempfile.mkdtemp(prefix=".selected.", dir=run))  # the pair replaced whole, never one alone
     try:
-        shutil.copyfile(best["model"], new / "model.zip")
+        ridden = [path for _, path in models]
+        if averaged:  # each model's averaged actor in its actor slot, beside a copy of the run's meta
+            shutil.copyfile(run / META, work / META)
+            ridden = [work / f"averaged_{i}.zip" for i in range(len(models))]
+            for (_, path), copy in zip(models, ridden, strict=True):
+                write_averaged(path, copy)
+        jobs = [{**t, "controller": f"sb3:{path}"} for path in ridden for t in tasks]
+        results = executor.map(rollout_task, jobs)
+        rows = []
+        for i, (steps, path) in enumerate(models):
+            mine = results[i * len(tasks) : (i + 1) * len(tasks)]
+            if errors := [r["error"] for r in mine if "error" in r]:
+                raise RuntimeError(f"{path}: evaluation failed: {errors[0]}")
+            rows.append(
+                {
+                    "steps": steps,
+                    "model": str(path),
+                    "total_return": sum(r["mean_return"] * r["episodes"] for r in mine),
+                    "finished": sum(round(r["finish_rate"] * r["episodes"]) for r in mine),
+                    "episodes": sum(r["episodes"] for r in mine),
+                    "tasks": [{k: r[k] for k in _TASK_FIELDS} for r in mine],
+                }
+            )
+        i_best = max(range(len(rows)), key=lambda i: (rows[i]["total_return"], rows[i]["steps"]))
+        best = rows[i_best]
+        selection = {"selected": {k: v for k, v in best.items() if k != "tasks"},
+                     "actor": "averaged" if averaged else "saved", "models": rows}  # fmt: skip
+        new = work / "selected"
+        new.mkdir()
+        shutil.copyfile(ridden[i_best], new / "model.zip")
         (new / "selection.json").write_text(json.dumps(selection, indent=2))
-        replace_folder(new, Path(run) / "selected")
+        replace_folder(new, run / "selected")
     finally:
-        shutil.rmtree(new, ignore_errors=True)  # (nothing left once moved into place)
+        shutil.rmtree(work, ignore_errors=True)  # the averaged copies (the selection moved into place)
     return selection

@@ -8,14 +8,17 @@ save it, while exploration and training stay the online actor's.
 - :class:`TargetActorEvalCallback`: SB3's EvalCallback evaluating (and saving as the best
   model) the target actor: the best model's actor slot then holds the averaged weights, so
   whatever rides that file rides the averaged actor.
+- :func:`write_averaged`: a copy of a saved TD3 model with its target actor in the actor
+  slot (what ``descent select`` rides on a run trained with ``eval_target_actor``).
 
-Imports: Stable-Baselines3 and torch only.
+Imports: Stable-Baselines3, torch, and ``baselines.train`` (to load a saved model).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 import torch
 from stable_baselines3.common.callbacks import EvalCallback
@@ -53,3 +56,14 @@ class TargetActorEvalCallback(EvalCallback):
             return super()._on_step()
         with riding_target_actor(self.model):
             return super()._on_step()
+
+
+def write_averaged(model_path: str | Path, out_path: str | Path) -> None:
+    """A copy of the TD3 model at ``model_path`` (a file of a run of ``descent train``,
+    loaded without unpickling) at ``out_path``, its target actor in the actor slot: as
+    :class:`TargetActorEvalCallback` saves a best model."""
+    from baselines.train import load_agent
+
+    model = load_agent(model_path).model
+    with riding_target_actor(model):
+        model.save(out_path)

@@ -85,6 +85,27 @@ def test_the_evaluations_ride_the_target_actor_and_the_best_model_holds_it(runs)
     assert _equal(_weights(best.actor_target), _weights(checkpoint.actor))
 
 
+def test_select_rides_the_averaged_actor_of_a_run_that_evaluated_it(runs) -> None:
+    from baselines.select import road_task, select_checkpoint
+
+    env_kwargs = json.loads((runs[1] / "meta.json").read_text())["env_kwargs"]
+    for run, averaged in zip(runs, (False, True), strict=True):
+        selection = select_checkpoint(run, [road_task(run, "redebus")])
+        assert selection["actor"] == ("averaged" if averaged else "saved")
+        assert [p.name for p in run.iterdir() if p.name.startswith(".")] == []  # no copies left
+        for row in selection["models"]:  # the reference: SB3's load, the target copied in by hand
+            model = TD3.load(row["model"], device="cpu")
+            if averaged:
+                model.policy.actor.load_state_dict(model.policy.actor_target.state_dict())
+            assert _return(model, env_kwargs) == pytest.approx(row["total_return"], abs=1e-9)
+        chosen = TD3.load(selection["selected"]["model"], device="cpu").policy
+        kept = load_agent(run / "selected" / "model.zip").model.policy
+        assert _equal(_weights(kept.actor), _weights(chosen.actor_target if averaged else chosen.actor))
+    returns = [[r["total_return"] for r in select_checkpoint(run, [road_task(run, "redebus")])["models"]]
+               for run in runs]  # fmt: skip
+    assert returns[0] != returns[1]  # the same training, the two actors ride apart
+
+
 def test_riding_the_target_actor_swaps_back_on_an_error(runs) -> None:
     model = TD3.load(runs[1] / "model.zip", device="cpu")
     actor, target = _weights(model.actor), _weights(model.actor_target)
