@@ -409,7 +409,9 @@ def _select(args: argparse.Namespace) -> int:
         r["finished_of"] = f"{r['finished']}/{r['episodes']}"
     _table(selection["models"], [("steps", "steps"), ("total_return", "return"), ("finished_of", "finished")])
     best = selection["selected"]
-    print(f"selected {best['model']} ({best['steps']} steps) -> {Path(args.run) / 'selected' / 'model.zip'}")
+    actor = " (its averaged actor)" if selection["actor"] == "averaged" else ""
+    kept = Path(args.run) / "selected" / "model.zip"
+    print(f"selected {best['model']} ({best['steps']} steps){actor} -> {kept}")
     return 0
 
 

@@ -85,8 +85,9 @@ def test_the_evaluations_ride_the_target_actor_and_the_best_model_holds_it(runs)
     assert _equal(_weights(best.actor_target), _weights(checkpoint.actor))
 
 
-def test_select_rides_the_averaged_actor_of_a_run_that_evaluated_it(runs) -> None:
+def test_select_rides_the_averaged_actor_of_a_run_that_evaluated_it(runs, capsys) -> None:
     from baselines.select import road_task, select_checkpoint
+    from descent_env.cli import main
 
     env_kwargs = json.loads((runs[1] / "meta.json").read_text())["env_kwargs"]
     for run, averaged in zip(runs, (False, True), strict=True):
@@ -104,6 +105,8 @@ def test_select_rides_the_averaged_actor_of_a_run_that_evaluated_it(runs) -> Non
     returns = [[r["total_return"] for r in select_checkpoint(run, [road_task(run, "redebus")])["models"]]
                for run in runs]  # fmt: skip
     assert returns[0] != returns[1]  # the same training, the two actors ride apart
+    assert main(["select", str(runs[1]), "--road", "redebus"]) == 0
+    assert "(its averaged actor) ->" in capsys.readouterr().out
 
 
 def test_riding_the_target_actor_swaps_back_on_an_error(runs) -> None:
