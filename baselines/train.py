@@ -39,12 +39,19 @@ from descent_env.physics.params import RiderBike
 
 META = "meta.json"
 #: the EnvConfig fields of an agent's action scales, recorded in its meta.json apart (as
-#: ``action_scale_mps2``)
-ACTION_SCALE_FIELDS = ("ax_scale_mps2", "ay_scale_mps2")
+#: ``action_scale_mps2``: a_x, a_y, and a_x forward where it differs from a_x's)
+ACTION_SCALE_FIELDS = ("ax_scale_mps2", "ay_scale_mps2", "ax_forward_scale_mps2")
 #: the EnvConfig fields that lay out what an agent observes and what its actions mean
 #: (recorded in its meta.json's env_kwargs): an env must match its training in these.
 #: What the benchmark lets a policy set of its env, less the action scales
 LAYOUT_FIELDS = tuple(f for f in POLICY_ENV_FIELDS if f not in ACTION_SCALE_FIELDS)
+
+
+def action_scales(cfg) -> list[float]:
+    """The accelerations (m/s²) an action of 1 asks for, as a run records them: a_x and a_y,
+    and a_x forward where it differs from a_x's (a run of before it has two)."""
+    scales = [cfg.ax_scale_mps2, cfg.ay_scale_mps2]
+    return scales if cfg.ax_forward_scale_mps2 == cfg.ax_scale_mps2 else [*scales, cfg.ax_forward_scale_mps2]
 
 
 def algo_class(name: str):
@@ -250,7 +257,7 @@ def train(
             "n_envs": n,
             "env_kwargs": env_kwargs_to_json(env_kwargs),
             "observation_dim": obs_dim,
-            "action_scale_mps2": [env_config.ax_scale_mps2, env_config.ay_scale_mps2],
+            "action_scale_mps2": action_scales(env_config),
             "timesteps": int(timesteps),
             "seed": seed,
             "eval_road": eval_road,
@@ -345,11 +352,11 @@ class Agent:
                     f"{self.path}: the model was trained with {name} = {want}; this env has {have} "
                     "(build it with baselines.controllers.env_for)"
                 )
-        scale = [env.config.ax_scale_mps2, env.config.ay_scale_mps2]
+        scale = action_scales(env.config)
         if self.meta.get("action_scale_mps2") != scale:
             raise ValueError(
                 f"{self.path}: the model's actions mean {self.meta.get('action_scale_mps2')} m/s² "
-                f"(a_x, a_y) at 1; this env's mean {scale}"
+                f"(a_x, a_y[, a_x forward]) at 1; this env's mean {scale}"
             )
 
 
@@ -412,10 +419,13 @@ def _checked_meta(meta: dict[str, Any], where: Path) -> dict[str, Any]:
     scale = meta.get("action_scale_mps2")
     if not (
         isinstance(scale, list)
-        and len(scale) == 2
+        and len(scale) in (2, 3)
         and all(type(a) in (int, float) and math.isfinite(a) and a > 0 for a in scale)
     ):
-        raise ValueError(f"{where}: action_scale_mps2 must be two positive numbers (a_x, a_y), got {scale!r}")
+        raise ValueError(
+            f"{where}: action_scale_mps2 must be two or three positive numbers (a_x, a_y[, a_x forward]), "
+            f"got {scale!r}"
+        )
     return meta
 
 
@@ -527,7 +537,9 @@ def observation_kwargs(path: str | Path) -> dict[str, Any]:
     layout = {
         k: tuple(v) if isinstance(v, list) else v for k, v in meta["env_kwargs"].items() if k in LAYOUT_FIELDS
     }
-    return layout | {k: float(a) for k, a in zip(ACTION_SCALE_FIELDS, meta["action_scale_mps2"], strict=True)}
+    return layout | {
+        k: float(a) for k, a in zip(ACTION_SCALE_FIELDS, meta["action_scale_mps2"], strict=False)
+    }
 
 
 def plot_learning_curves(runs: list[str | Path], path: str | Path, optimum_s: float | None = None) -> Path:

@@ -28,7 +28,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from descent_env.controllers.heuristic import CenterlineController
-from descent_env.env import LINE_INSET_M, DescentEnv, line_plan, require_scaled_actions, road_line
+from descent_env.env import (
+    LINE_INSET_M,
+    DescentEnv,
+    line_plan,
+    require_scaled_actions,
+    road_line,
+    scaled_action,
+)
 from descent_env.envelope.query import Envelope
 from descent_env.errors import check_number
 from descent_env.physics.loads import Loads
@@ -225,7 +232,7 @@ class MpcController:
         s_grid, columns = self._plan[:2]
         here = np.array([env.s_m])
         ax, ay = tracking_accel(s_grid, columns, at, env.state[None, :], states_at_m=here)[0]
-        return np.array([ax / cfg.ax_scale_mps2, ay / cfg.ay_scale_mps2], dtype=np.float32)
+        return scaled_action(cfg, ax, ay).astype(np.float32)
 
     def _adapt(self, obs: np.ndarray | None) -> None:
         """μ from the observed reach (once, at the episode's first observation: the reach

@@ -79,7 +79,7 @@ def resolve_policy(policy: str | Callable) -> PolicySource:
 #: The road, the rider, the start and the conditions are the task's.
 POLICY_ENV_FIELDS = ("preview_m", "speed_preview", "line_preview", "heading_scale_rad", "residual_line_scale",
                      "residual_line_margin_mps2", "envelope_action", "ax_scale_mps2",
-                     "ay_scale_mps2")  # fmt: skip
+                     "ay_scale_mps2", "ax_forward_scale_mps2")  # fmt: skip
 
 
 def _checked(source: PolicySource, label: str) -> PolicySource:

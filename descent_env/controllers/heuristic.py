@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from descent_env.controllers.replay import ReplayController
-from descent_env.env import LINE_MARGIN_MPS2, DescentEnv, line_plan, require_scaled_actions
+from descent_env.env import LINE_MARGIN_MPS2, DescentEnv, line_plan, require_scaled_actions, scaled_action
 from descent_env.physics.loads import Loads
 from descent_env.physics.params import GRAVITY_MPS2
 
@@ -64,9 +64,7 @@ class CenterlineController:
             for r in env.envelope.radius(np.array([np.pi / 2, -np.pi / 2]), loads, cfg.gg_margin_mps2)
         )
         ax = float(np.clip(feedforward + self.k_v * (target - v), cx - 0.8 * down, cx + 0.8 * up))
-        return np.array(
-            [np.clip(ax / cfg.ax_scale_mps2, -1, 1), np.clip(ay / cfg.ay_scale_mps2, -1, 1)], dtype=np.float32
-        )
+        return np.clip(scaled_action(cfg, ax, ay), -1, 1).astype(np.float32)
 
 
 class LineController:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from descent_env.env import DescentEnv, require_scaled_actions
+from descent_env.env import DescentEnv, require_scaled_actions, scaled_action
 from descent_env.planning.tracking import plan_columns, tracking_accel
 
 
@@ -32,5 +32,4 @@ class ReplayController:
             ax, ay = tracking_accel(self._s, self._plan, at, env.state[None, :], self.n_target)[0]
         else:
             ax, ay = (np.interp(at[0], self._s, self._plan[:, k]) for k in (3, 4))
-        cfg = env.config
-        return np.array([ax / cfg.ax_scale_mps2, ay / cfg.ay_scale_mps2], dtype=np.float32)
+        return scaled_action(env.config, ax, ay).astype(np.float32)

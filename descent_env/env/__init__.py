@@ -13,6 +13,7 @@ from descent_env.env.config import (
     EnvConfig,
     preview_channels,
     require_scaled_actions,
+    scaled_action,
     step_cap,
 )
 from descent_env.env.core import advance, extra_channels, line_plan, observe, qss_speed, road_args, road_line
@@ -22,5 +23,5 @@ from descent_env.env.vector import DescentVectorEnv
 __all__ = [
     "LINE_INSET_M", "LINE_MARGIN_MPS2", "OBS_BOUND", "DescentEnv", "DescentVectorEnv", "EnvConfig",
     "advance", "extra_channels", "line_plan", "observe", "preview_channels", "qss_speed",
-    "require_scaled_actions", "road_args", "road_line", "step_cap",
+    "require_scaled_actions", "road_args", "road_line", "scaled_action", "step_cap",
 ]  # fmt: skip

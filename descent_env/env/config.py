@@ -36,6 +36,11 @@ class EnvConfig:
     # μ = 1.4 (the table's top) — at 10, riders with μ ≥ 0.9 could not be steered round bends.
     ax_scale_mps2: float = 8.0
     ay_scale_mps2: float = 14.0
+    # a forward request's scale (a_x > 0; None: ax_scale_mps2). The envelope clips a request
+    # towards its interior point, so a forward request beyond the power limit (0.3-0.6 m/s²
+    # at 10-20 m/s for the thesis rider) shrinks the lateral part with it: at 8 m/s², an
+    # action (0.3, −0.5) at 14 m/s on l218-like's start applies 2.4 of its 7 m/s² to the side
+    ax_forward_scale_mps2: float | None = None
     # True: the action is a share of the envelope instead (the square [-1, 1]² onto it about
     # its interior point: direction atan2(a_x, a_y), usage max(|a_x|, |a_y|)): every action
     # feasible, none clipped, the edge of the action box the edge of the envelope
@@ -127,6 +132,9 @@ class EnvConfig:
             check_number("EnvConfig.preview_m", d, 0.0, 10_000.0)
         num("ax_scale_mps2", 0.0, 100.0, low_open=True)
         num("ay_scale_mps2", 0.0, 100.0, low_open=True)
+        if self.ax_forward_scale_mps2 is None:
+            object.__setattr__(self, "ax_forward_scale_mps2", self.ax_scale_mps2)
+        num("ax_forward_scale_mps2", 0.0, 100.0, low_open=True)
         num("gg_margin_mps2", 0.0, 10.0)
         num("lateral_margin_m", 0.0, 10.0)
         num("stall_mps", 0.0, 10.0)
@@ -181,7 +189,9 @@ class EnvConfig:
                 object.__setattr__(self, name, int(getattr(self, name)))
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(f.default, float) and not isinstance(value, bool):
+            if (isinstance(f.default, float) or f.name == "ax_forward_scale_mps2") and not isinstance(
+                value, bool
+            ):
                 object.__setattr__(self, f.name, float(value))
             elif f.name == "preview_m" or f.name.endswith(_PAIRS):
                 if value is not None:
@@ -196,6 +206,15 @@ def require_scaled_actions(cfg: EnvConfig, who: str) -> None:
             f"{who}: asks for accelerations in the action scales' units; this env's action is a share of "
             "the envelope (envelope_action=True)"
         )
+
+
+def scaled_action(cfg: EnvConfig, ax_mps2, ay_mps2) -> np.ndarray:
+    """The action (a_x, a_y) that asks for these accelerations (m/s², scalars or arrays:
+    stacked on the last axis), in ``cfg``'s action scales: a_x over ``ax_forward_scale_mps2``
+    forward, over ``ax_scale_mps2`` braking; a_y over ``ay_scale_mps2``. Not clipped."""
+    ax, ay = np.asarray(ax_mps2, dtype=float), np.asarray(ay_mps2, dtype=float)
+    forward = np.where(ax > 0, cfg.ax_forward_scale_mps2, cfg.ax_scale_mps2)
+    return np.stack([ax / forward, ay / cfg.ay_scale_mps2], axis=-1)
 
 
 def preview_channels(cfg: EnvConfig) -> int:

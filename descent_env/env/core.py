@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import cumulative_trapezoid
 
-from descent_env.env.config import LINE_INSET_M, LINE_MARGIN_MPS2, OBS_BOUND, EnvConfig
+from descent_env.env.config import LINE_INSET_M, LINE_MARGIN_MPS2, OBS_BOUND, EnvConfig, scaled_action
 from descent_env.envelope.query import Envelope
 from descent_env.physics import kernels
 from descent_env.planning.line import min_curvature_line
@@ -86,8 +86,8 @@ def _with_base(a: np.ndarray, s_grid: np.ndarray, plan: np.ndarray, s: np.ndarra
                cfg: EnvConfig) -> np.ndarray:  # fmt: skip
     """The residual env's action: the line controller's (as a share of the action scales),
     plus ``residual_line_scale`` × the agent's."""
-    base = tracking_accel(s_grid, plan, s + 0.5 * cfg.ds_m, y) / [cfg.ax_scale_mps2, cfg.ay_scale_mps2]
-    return base + cfg.residual_line_scale * a
+    accel = tracking_accel(s_grid, plan, s + 0.5 * cfg.ds_m, y)
+    return scaled_action(cfg, accel[:, 0], accel[:, 1]) + cfg.residual_line_scale * a
 
 
 def extra_channels(road: Road, envelope: Envelope, cfg: EnvConfig) -> np.ndarray:
@@ -125,8 +125,8 @@ def _per_cell(values: np.ndarray) -> np.ndarray:
 
 def _config_args(cfg: EnvConfig) -> np.ndarray:
     return np.array([cfg.ds_m, cfg.substeps, cfg.ax_scale_mps2, cfg.ay_scale_mps2, cfg.gg_margin_mps2,
-                     cfg.lateral_margin_m, cfg.stall_mps, cfg.slow_reference_mps, float(cfg.envelope_action)],
-                    dtype=float)  # fmt: skip
+                     cfg.lateral_margin_m, cfg.stall_mps, cfg.slow_reference_mps, float(cfg.envelope_action),
+                     cfg.ax_forward_scale_mps2], dtype=float)  # fmt: skip
 
 
 def _mu_of(envelope: Envelope, mu: np.ndarray | None, n: int) -> np.ndarray:

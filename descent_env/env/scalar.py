@@ -39,9 +39,11 @@ class DescentEnv(gym.Env):
 
     ## Action Space
     ``Box(-1, 1, (2,), float32)``: (a_x, a_y) as fractions of ``ax_scale_mps2`` and
-    ``ay_scale_mps2`` (forward and left positive). The request is clipped onto the local
-    envelope (``Envelope.clip``: along the ray to its interior point; feasible requests
-    are kept). NaN actions raise ``ValueError``. With ``residual_line_scale`` = c > 0 the
+    ``ay_scale_mps2`` (forward and left positive; a forward a_x of ``ax_forward_scale_mps2``,
+    by default ``ax_scale_mps2``). The request is clipped onto the local envelope
+    (``Envelope.clip``: along the ray to its interior point; feasible requests are kept: a
+    forward request beyond the power limit shrinks the lateral part with it). NaN actions
+    raise ``ValueError``. With ``residual_line_scale`` = c > 0 the
     action corrects a planner's (residual RL): the request is the line controller's
     (:class:`~descent_env.heuristic.LineController`, its plan :func:`line_plan` on the map,
     tracked by :func:`~descent_env.tracking.tracking_accel`) plus c × the action, in the

@@ -37,6 +37,7 @@ CONFIG_FIELDS = (
     "stall",
     "slow_ref",
     "envelope_action",
+    "ax_forward_scale",
 )
 STEP_FIELDS = ("reward", "ax_req", "ay_req", "ax", "ay", "clipped", "usage", "reward_time", "reward_penalty",
                "finished", "crashed", "stalled")  # fmt: skip
@@ -241,7 +242,7 @@ def advance_many(s, y, actions, mu, end, table, geom, coef, mu_grid, par, cfg):
                 a0, a1, yr[2], gx, gy, gz, az, mu[r], cfg[4], coef, mu_grid, par
             )
         else:
-            ax_req, ay_req = a0 * cfg[2], a1 * cfg[3]
+            ax_req, ay_req = a0 * (cfg[9] if a0 > 0 else cfg[2]), a1 * cfg[3]
         ax, ay, clipped, usage = _clip(
             ax_req, ay_req, yr[2], gx, gy, gz, az, mu[r], cfg[4], coef, mu_grid, par
         )

@@ -90,11 +90,21 @@ def test_a_crafted_agent_zip_runs_nothing(run, tmp_path) -> None:
         ),
         (
             lambda m: {k: v for k, v in m.items() if k != "action_scale_mps2"},
-            r"meta\.json: action_scale_mps2 must be two positive numbers \(a_x, a_y\), got None",
+            r"meta\.json: action_scale_mps2 must be two or three positive numbers "
+            r"\(a_x, a_y\[, a_x forward\]\), got None",
         ),
-        (lambda m: m | {"action_scale_mps2": [8.0, 0.0]}, r"action_scale_mps2 must be two positive numbers"),
-        (lambda m: m | {"action_scale_mps2": [8.0]}, r"action_scale_mps2 must be two positive numbers"),
-        (lambda m: m | {"action_scale_mps2": [8.0, "14"]}, r"action_scale_mps2 must be two positive numbers"),
+        (
+            lambda m: m | {"action_scale_mps2": [8.0, 0.0]},
+            r"action_scale_mps2 must be two or three positive numbers",
+        ),
+        (
+            lambda m: m | {"action_scale_mps2": [8.0]},
+            r"action_scale_mps2 must be two or three positive numbers",
+        ),
+        (
+            lambda m: m | {"action_scale_mps2": [8.0, "14"]},
+            r"action_scale_mps2 must be two or three positive numbers",
+        ),
     ],
 )
 def test_a_bad_meta_is_a_clear_error(run, tmp_path, edit, match) -> None:

@@ -235,7 +235,7 @@ def test_an_agent_with_its_own_preview_rides_through_the_studies(tmp_path) -> No
     preview = (0.0, 5.0, 20.0, 60.0)
     tiny = {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "learning_rate": "lin_3e-4"}
     layout = {"preview_m": preview, "speed_preview": True, "heading_scale_rad": 0.1, "ay_scale_mps2": 10.0,
-              "envelope_action": True}  # fmt: skip
+              "ax_forward_scale_mps2": 1.5, "envelope_action": True}  # fmt: skip
     path = train("redebus", "ppo", 256, 0, tmp_path, env_kwargs=layout, eval_road=None,
                  n_envs=2, progress_bar=False, overrides=tiny)  # fmt: skip
     env = env_for(f"sb3:{path}", road="redebus")
@@ -243,6 +243,12 @@ def test_an_agent_with_its_own_preview_rides_through_the_studies(tmp_path) -> No
         env.config.preview_m == preview and env.config.speed_preview and env.config.heading_scale_rad == 0.1
     )
     assert (env.config.ax_scale_mps2, env.config.ay_scale_mps2) == (8.0, 10.0)  # its actions' meaning
+    assert env.config.ax_forward_scale_mps2 == 1.5
+    agent = load_agent(path)
+    assert agent.meta["action_scale_mps2"] == [8.0, 10.0, 1.5]
+    with pytest.raises(ValueError, match=r"actions mean \[8\.0, 10\.0, 1\.5\] m/s²"):
+        symmetric = {k: v for k, v in layout.items() if k != "ax_forward_scale_mps2"}
+        agent.check_env(env_for("heuristic", road="redebus", **symmetric))
     assert env.config.envelope_action
     assert env.observation_space.shape == (8 + 6 * len(preview),)
     agent = load_agent(path)  # the schedule as given, in the meta and in the model

@@ -483,6 +483,36 @@ def test_the_residual_env_adds_the_agents_correction_to_the_line_controller(enve
     np.testing.assert_allclose(requested, (base + 0.25 * a) * scales, rtol=1e-6)
 
 
+def test_a_forward_scale_of_its_own_scales_forward_requests_alone(envelopes) -> None:
+    for u in ((0.5, 0.2), (-0.5, -0.2), (1.0, 0.0)):  # the requests: u × the scale of its side
+        env = make(road="l218-like", ax_forward_scale_mps2=1.5).unwrapped
+        env.reset(seed=0)
+        info = env.step(np.array(u, dtype=np.float32))[4]
+        want = (u[0] * (1.5 if u[0] > 0 else 8.0), u[1] * 14.0)
+        np.testing.assert_allclose([info["requested_ax_mps2"], info["requested_ay_mps2"]], want, rtol=1e-6)
+    # what it is for: a forward request beyond the power limit, clipped towards the envelope's
+    # interior point, takes the lateral part down with it (at 14 m/s P / (m v) is 0.45 m/s²)
+    applied = {}
+    for scale in (8.0, 1.0):
+        env = make(road="l218-like", v0_mps=14.0, ax_forward_scale_mps2=scale).unwrapped
+        env.reset(seed=0)
+        applied[scale] = env.step(np.array([0.3, -0.5], dtype=np.float32))[4]["applied_ay_mps2"]
+    assert applied[1.0] == pytest.approx(-7.0) and -3.5 < applied[8.0] < 0
+    # the controllers ask for accelerations, so they ride the same under any scale of it
+    from descent_env.controllers.heuristic import LineController
+
+    for road in ("redebus", "l218-like"):
+        rides = []
+        for more in ({}, {"ax_forward_scale_mps2": 3.0}):
+            env = make(road=road, **more).unwrapped
+            residual = make(road=road, residual_line_scale=0.25, **more).unwrapped
+            zero = lambda obs: np.zeros(2, dtype=np.float32)  # noqa: E731
+            controllers = ((env, CenterlineController(env)), (env, LineController(env)), (residual, zero))
+            rides.append([run_episode(e, c, seed=0) for e, c in controllers])
+        for default, scaled in zip(*rides, strict=True):
+            assert default["finished"] and scaled == pytest.approx(default, rel=1e-6)
+
+
 def test_same_step_autoreset_reports_as_gymnasiums_sync_env() -> None:
     # the native vector env against gymnasium's SyncVectorEnv of the same env (reference)
     from descent_env.env import DescentEnv, DescentVectorEnv
