@@ -135,6 +135,7 @@ class EnvConfig:
         if self.ax_forward_scale_mps2 is None:
             object.__setattr__(self, "ax_forward_scale_mps2", self.ax_scale_mps2)
         num("ax_forward_scale_mps2", 0.0, 100.0, low_open=True)
+        object.__setattr__(self, "ax_forward_scale_mps2", float(self.ax_forward_scale_mps2))
         num("gg_margin_mps2", 0.0, 10.0)
         num("lateral_margin_m", 0.0, 10.0)
         num("stall_mps", 0.0, 10.0)
@@ -189,9 +190,7 @@ class EnvConfig:
                 object.__setattr__(self, name, int(getattr(self, name)))
         for f in fields(self):
             value = getattr(self, f.name)
-            if (isinstance(f.default, float) or f.name == "ax_forward_scale_mps2") and not isinstance(
-                value, bool
-            ):
+            if isinstance(f.default, float) and not isinstance(value, bool):
                 object.__setattr__(self, f.name, float(value))
             elif f.name == "preview_m" or f.name.endswith(_PAIRS):
                 if value is not None:

@@ -105,6 +105,10 @@ def test_a_crafted_agent_zip_runs_nothing(run, tmp_path) -> None:
             lambda m: m | {"action_scale_mps2": [8.0, "14"]},
             r"action_scale_mps2 must be two or three positive numbers",
         ),
+        (
+            lambda m: m | {"action_scale_mps2": [8.0, 14.0, 1.0, 2.0]},
+            r"action_scale_mps2 must be two or three positive numbers",
+        ),
     ],
 )
 def test_a_bad_meta_is_a_clear_error(run, tmp_path, edit, match) -> None:
