@@ -88,7 +88,8 @@ def select_checkpoint(run: str | Path, tasks: list[dict], executor=None) -> dict
         raise ValueError("select_checkpoint: no evaluation tasks given")
     executor = executor or LocalExecutor()
     run, models = Path(run), run_models(run)
-    averaged = run_meta(run)["sb3_kwargs"].get("eval_target_actor") is True
+    sb3 = run_meta(run).get("sb3_kwargs")  # (checked where each model loads)
+    averaged = isinstance(sb3, dict) and sb3.get("eval_target_actor") is True
     work = Path(tempfile.mkdtemp(prefix=".selected.", dir=run))  # the pair replaced whole, never one alone
     try:
         ridden = [path for _, path in models]

@@ -323,6 +323,22 @@ def _as_trained(training: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+#: EnvConfig fields added since runs were first recorded whose default rides as before (a
+#: forward scale of None is ``ax_scale_mps2``'s): a run recorded before one existed, its
+#: digest taken without it, is the same run while the field keeps that default
+NEUTRAL_ADDITIONS = {"ax_forward_scale_mps2": None}
+
+
+def _digests(as_trained: dict[str, Any]) -> set[str]:
+    """:func:`_digest` of a training as trained, and of it without the
+    :data:`NEUTRAL_ADDITIONS` at their defaults (as a record of before them has it)."""
+    env = as_trained.get("env")
+    if not isinstance(env, dict):
+        return {_digest(as_trained)}
+    before = {k: v for k, v in env.items() if k not in NEUTRAL_ADDITIONS or v != NEUTRAL_ADDITIONS[k]}
+    return {_digest(as_trained), _digest(as_trained | {"env": before})}
+
+
 def _digest(as_trained: dict[str, Any]) -> str:
     """A record's ``trained_as``: a digest of a training as trained (:func:`_as_trained`,
     with this release's defaults filled in), so a default that changes after the run was
@@ -336,7 +352,7 @@ def _trained_otherwise(old: dict[str, Any], training: dict[str, Any]) -> list[st
     against today's); empty for the same run."""
     was, now = _as_trained(old["training"]), _as_trained(training)
     changed = sorted(k for k in set(was) | set(now) if was.get(k) != now.get(k))
-    if not changed and "trained_as" in old and old["trained_as"] != _digest(now):
+    if not changed and "trained_as" in old and old["trained_as"] not in _digests(now):
         changed = ["defaults (an EnvConfig or SB3 default has changed since it was trained)"]
     return changed
 

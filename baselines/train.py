@@ -51,7 +51,7 @@ def action_scales(cfg) -> list[float]:
     """The accelerations (m/s²) an action of 1 asks for, as a run records them: a_x and a_y,
     and a_x forward where it differs from a_x's (a run of before it has two)."""
     scales = [cfg.ax_scale_mps2, cfg.ay_scale_mps2]
-    return scales if cfg.ax_forward_scale_mps2 == cfg.ax_scale_mps2 else [*scales, cfg.ax_forward_scale_mps2]
+    return scales if cfg.forward_scale_mps2 == cfg.ax_scale_mps2 else [*scales, cfg.forward_scale_mps2]
 
 
 def algo_class(name: str):

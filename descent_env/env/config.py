@@ -99,6 +99,13 @@ class EnvConfig:
     # that matter on a 3 m road (1-3°) then read ±0.01-0.03; 0.1 rad reads them ±0.2-0.5
     heading_scale_rad: float = math.pi / 2
 
+    @property
+    def forward_scale_mps2(self) -> float:
+        """The acceleration a forward action of 1 asks for: ``ax_forward_scale_mps2``, or
+        ``ax_scale_mps2`` where that is None (resolved here, not stored, so that
+        ``dataclasses.replace(cfg, ax_scale_mps2=...)`` moves it too)."""
+        return self.ax_scale_mps2 if self.ax_forward_scale_mps2 is None else self.ax_forward_scale_mps2
+
     def __post_init__(self) -> None:
         def num(name: str, low: float, high: float, **kw) -> None:
             check_number(f"EnvConfig.{name}", getattr(self, name), low, high, **kw)
@@ -132,10 +139,9 @@ class EnvConfig:
             check_number("EnvConfig.preview_m", d, 0.0, 10_000.0)
         num("ax_scale_mps2", 0.0, 100.0, low_open=True)
         num("ay_scale_mps2", 0.0, 100.0, low_open=True)
-        if self.ax_forward_scale_mps2 is None:
-            object.__setattr__(self, "ax_forward_scale_mps2", self.ax_scale_mps2)
-        num("ax_forward_scale_mps2", 0.0, 100.0, low_open=True)
-        object.__setattr__(self, "ax_forward_scale_mps2", float(self.ax_forward_scale_mps2))
+        num("ax_forward_scale_mps2", 0.0, 100.0, low_open=True, optional=True)
+        if self.ax_forward_scale_mps2 is not None:
+            object.__setattr__(self, "ax_forward_scale_mps2", float(self.ax_forward_scale_mps2))
         num("gg_margin_mps2", 0.0, 10.0)
         num("lateral_margin_m", 0.0, 10.0)
         num("stall_mps", 0.0, 10.0)
@@ -209,10 +215,12 @@ def require_scaled_actions(cfg: EnvConfig, who: str) -> None:
 
 def scaled_action(cfg: EnvConfig, ax_mps2, ay_mps2) -> np.ndarray:
     """The action (a_x, a_y) that asks for these accelerations (m/s², scalars or arrays:
-    stacked on the last axis), in ``cfg``'s action scales: a_x over ``ax_forward_scale_mps2``
-    forward, over ``ax_scale_mps2`` braking; a_y over ``ay_scale_mps2``. Not clipped."""
+    stacked on the last axis), in ``cfg``'s action scales: a_x over
+    :attr:`EnvConfig.forward_scale_mps2` forward, over ``ax_scale_mps2`` braking; a_y over
+    ``ay_scale_mps2``. Not clipped: the env clips an action to [−1, 1], so a request beyond
+    a scale is asked for at the scale."""
     ax, ay = np.asarray(ax_mps2, dtype=float), np.asarray(ay_mps2, dtype=float)
-    forward = np.where(ax > 0, cfg.ax_forward_scale_mps2, cfg.ax_scale_mps2)
+    forward = np.where(ax > 0, cfg.forward_scale_mps2, cfg.ax_scale_mps2)
     return np.stack([ax / forward, ay / cfg.ay_scale_mps2], axis=-1)
 
 

@@ -126,7 +126,7 @@ def _per_cell(values: np.ndarray) -> np.ndarray:
 def _config_args(cfg: EnvConfig) -> np.ndarray:
     return np.array([cfg.ds_m, cfg.substeps, cfg.ax_scale_mps2, cfg.ay_scale_mps2, cfg.gg_margin_mps2,
                      cfg.lateral_margin_m, cfg.stall_mps, cfg.slow_reference_mps, float(cfg.envelope_action),
-                     cfg.ax_forward_scale_mps2], dtype=float)  # fmt: skip
+                     cfg.forward_scale_mps2], dtype=float)  # fmt: skip
 
 
 def _mu_of(envelope: Envelope, mu: np.ndarray | None, n: int) -> np.ndarray:

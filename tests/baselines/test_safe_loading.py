@@ -33,6 +33,22 @@ def run(tmp_path_factory):
                  overrides=tiny)  # fmt: skip
 
 
+def test_a_run_recorded_with_two_action_scales_rides_with_its_own(run, tmp_path) -> None:
+    """A meta.json of before the forward scale (two scales): its forward scale is its a_x's."""
+    from baselines.controllers import env_for
+
+    old = tmp_path / "old"
+    shutil.copytree(run, old)
+    meta = json.loads((old / "meta.json").read_text())
+    assert meta["action_scale_mps2"] == [8.0, 14.0]  # the defaults: two scales recorded
+    (old / "meta.json").write_text(json.dumps(meta | {"action_scale_mps2": [6.0, 14.0]}))
+    env = env_for(f"sb3:{old}", road="redebus")
+    assert (env.config.ax_scale_mps2, env.config.forward_scale_mps2) == (6.0, 6.0)
+    load_agent(old).check_env(env)  # accepted
+    env.reset(seed=0)
+    assert env.step(np.array([0.5, 0.0], dtype=np.float32))[4]["requested_ax_mps2"] == pytest.approx(3.0)
+
+
 def _crafted(run, folder, marker) -> None:
     """A copy of ``run`` whose zip serialises a payload in place of its observation space."""
     shutil.copytree(run, folder)

@@ -205,6 +205,24 @@ def test_a_sweep_again_reuses_its_runs_rescores_them_and_refuses_other_settings(
     assert model.stat().st_mtime_ns == stamp
 
 
+def test_a_run_recorded_before_a_neutral_envconfig_field_is_the_same_run() -> None:
+    from baselines.sweep import NEUTRAL_ADDITIONS, _as_trained, _digest, _trained_otherwise
+
+    training = {"algo": "ppo", "road": "redebus", "timesteps": 512, "sb3": {}, "env": {}, "n_envs": 1}
+    as_trained = _as_trained(training)
+    assert set(NEUTRAL_ADDITIONS) <= set(as_trained["env"])
+    before = as_trained | {"env": {k: v for k, v in as_trained["env"].items() if k not in NEUTRAL_ADDITIONS}}
+    for digest in (_digest(as_trained), _digest(before)):  # recorded with the field, or before it
+        assert _trained_otherwise({"training": training, "trained_as": digest}, training) == []
+    old = {"training": training, "trained_as": _digest(before)}
+    asks = training | {"env": {"ax_forward_scale_mps2": 1.0}}
+    assert _trained_otherwise(old, asks) == ["env"]  # the field set: another run
+    other = before | {"env": before["env"] | {"max_steps": 12_345}}
+    assert _trained_otherwise({"training": training, "trained_as": _digest(other)}, training) == [
+        "defaults (an EnvConfig or SB3 default has changed since it was trained)"
+    ]
+
+
 def test_a_default_written_out_is_the_same_training_as_one_left_out() -> None:
     from baselines.sweep import _as_trained
 

@@ -497,8 +497,18 @@ def test_a_forward_scale_of_its_own_scales_forward_requests_alone(envelopes) -> 
         env = make(road="l218-like", v0_mps=14.0, ax_forward_scale_mps2=scale).unwrapped
         env.reset(seed=0)
         applied[scale] = env.step(np.array([0.3, -0.5], dtype=np.float32))[4]["applied_ay_mps2"]
-    assert applied[1.0] == pytest.approx(-7.0) and -3.5 < applied[8.0] < 0
-    # the controllers ask for accelerations, so they ride the same under any scale of it
+    assert applied[1.0] == pytest.approx(-7.0) and applied[8.0] == pytest.approx(-2.4, abs=0.05)
+    # unset, the forward scale is the braking one's, wherever that is set
+    from dataclasses import replace
+
+    env = make(road="l218-like", ax_scale_mps2=4.0).unwrapped
+    env.reset(seed=0)
+    assert env.step(np.array([0.5, 0.0], dtype=np.float32))[4]["requested_ax_mps2"] == pytest.approx(2.0)
+    assert replace(env.config, ax_scale_mps2=5.0).forward_scale_mps2 == 5.0
+    assert replace(env.config, ax_forward_scale_mps2=1.0, ax_scale_mps2=5.0).forward_scale_mps2 == 1.0
+    # the controllers ask for accelerations, so they ride the same under a scale that holds
+    # their requests (below them the action's ±1 clips them: the line's reach 1.66 m/s² forward
+    # on redebus)
     from descent_env.controllers.heuristic import LineController
 
     for road in ("redebus", "l218-like"):
@@ -511,6 +521,11 @@ def test_a_forward_scale_of_its_own_scales_forward_requests_alone(envelopes) -> 
             rides.append([run_episode(e, c, seed=0) for e, c in controllers])
         for default, scaled in zip(*rides, strict=True):
             assert default["finished"] and scaled == pytest.approx(default, rel=1e-6)
+    times = []
+    for more in ({}, {"ax_forward_scale_mps2": 1.0}):
+        env = make(road="redebus", **more).unwrapped
+        times.append(run_episode(env, LineController(env), seed=0)["time_s"])
+    assert times[1] > times[0] + 0.1
 
 
 def test_same_step_autoreset_reports_as_gymnasiums_sync_env() -> None:
