@@ -15,7 +15,8 @@ The file::
     eval_road = "l218-like"     # the EvalCallback's road during training (a train road)
     eval_steps = 50000          # env steps between its evaluations
     eval_episodes = 1           # episodes of each evaluation
-    model = "best"              # "best": the EvalCallback's pick on eval_road; "final"
+    model = "best"              # "best": the EvalCallback's pick on eval_road; "final";
+                                # "selected": descent select's on held-out procedural roads
 
     [rows.ppo]                  # one row: its name, then what `descent train` takes
     algo = "ppo"
@@ -25,7 +26,11 @@ The file::
     env = { procedural_pool = 512, random_start = true }   # EnvConfig fields
     sb3 = { learning_rate = "lin_3e-4" }                    # SB3 arguments
 
-A row may also set ``eval_road``, ``eval_steps``, ``eval_episodes`` and ``model``. Run folders go to
+A row may also set ``eval_road``, ``eval_steps``, ``eval_episodes`` and ``model``. ``model =
+"selected"`` (a row on the procedural task) scores the checkpoint or final model that
+:func:`baselines.select.select_checkpoint` keeps on :data:`SELECT_ROADS` held-out procedural
+roads of the run's training distribution (none of its pool's roads, no test road), after
+training. Run folders go to
 ``OUT/<row>/s<seed>``; each finished run writes ``sweep_run.json`` there, and a sweep
 run again reuses every run whose training settings are unchanged (a default of descent's
 written out or left out alike; re-scoring it when only the scoring or the package's version
@@ -61,7 +66,9 @@ from descent_env.errors import check_known_fields, check_number
 from descent_env.files import write_atomic
 
 RUN_RECORD = "sweep_run.json"
-MODELS = ("best", "final")
+MODELS = ("best", "final", "selected")
+#: held-out procedural roads a ``model = "selected"`` run's checkpoints are chosen on
+SELECT_ROADS = 30
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 _EVAL_KEYS = ("eval_road", "eval_steps", "eval_episodes", "model")
 _SWEEP_KEYS = {"suite", "split", "seeds", "episodes", "tasks", "rows", *_EVAL_KEYS}
@@ -251,6 +258,9 @@ def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) ->
     model = spec.get("model", "best")
     if model not in MODELS:
         raise ValueError(f"{where}.model: {model!r}: choose from {', '.join(MODELS)}")
+    if model == "selected" and road != "procedural":
+        raise ValueError(f"{where}.model: 'selected' chooses on held-out procedural roads of the run's "
+                         f"training distribution; the row trains on {road!r}")  # fmt: skip
     if model == "final" and sb3.get("eval_target_actor") is True:
         raise ValueError(f"{where}.sb3.eval_target_actor: chooses the best model, and model = 'final' "
                          "scores the final actor: the option would change nothing")  # fmt: skip
@@ -390,13 +400,19 @@ def _train(training: dict[str, Any], folder: Path) -> None:
 
 
 def score_run(folder: Path, suite: str, scoring: dict[str, Any]) -> dict[str, Any]:
-    """A run's model (``scoring["model"]``: the EvalCallback's ``best`` or the ``final``
-    one) ridden on ``scoring["tasks"]``, each scored against its stored optimum."""
+    """A run's model (``scoring["model"]``: the EvalCallback's ``best``, the ``final`` one,
+    or the one ``descent select`` keeps on :data:`SELECT_ROADS` held-out procedural roads,
+    chosen here) ridden on ``scoring["tasks"]``, each scored against its stored optimum."""
+    from baselines.executor import LocalExecutor
+    from baselines.select import procedural_task, select_checkpoint
     from descent_env.bench.evaluate import run_task
     from descent_env.bench.optima import stored_optima
 
     best = folder / "best" / "best_model.zip"
     policy = best if scoring["model"] == "best" and best.is_file() else folder / "model.zip"
+    if scoring["model"] == "selected":  # in this worker, one ride after another
+        select_checkpoint(folder, [procedural_task(folder, SELECT_ROADS)], LocalExecutor(1))
+        policy = folder / "selected" / "model.zip"
     records = stored_optima(suite)
     rows = [run_task(str(policy), suite, t, scoring["episodes"], records.get(t)) for t in scoring["tasks"]]
     scores = [r["score"] for r in rows]

@@ -49,6 +49,10 @@ def _file(tmp_path: Path, text: str) -> Path:
         ('split = "dev"', "split 'dev'"),
         ("episodes = 0", "episodes: must lie in"),
         ('model = "last"', "rows.ppo.model: 'last'"),
+        (
+            '[rows.ppo]\nroad = "l218-like"\nmodel = "selected"',
+            "rows.ppo.model: 'selected' chooses on held-out",
+        ),
         ("colour = 1", "unknown field(s) ['colour']"),
         ('[rows.ppo]\nalgo = "a2c"', "rows.ppo.algo: 'a2c'"),
         ('[rows.ppo]\nroad = "redebus"', "rows.ppo.road: 'redebus' is not a train task"),
@@ -203,6 +207,28 @@ def test_a_sweep_again_reuses_its_runs_rescores_them_and_refuses_other_settings(
     with pytest.raises(ValueError, match=r"holds a run trained with other defaults \(an EnvConfig or SB3"):
         run_sweep(sweep, out, LocalExecutor(1))
     assert model.stat().st_mtime_ns == stamp
+
+
+def test_a_selected_row_scores_what_descent_select_keeps_on_held_out_procedural_roads(
+    tmp_path, monkeypatch
+) -> None:
+    """Plumbing: the run's RUN/selected is descent select's choice on SELECT_ROADS held-out
+    procedural roads, and that file is what the sweep scores."""
+    import baselines.sweep as sweep_module
+    from baselines.select import HELD_OUT_SEED
+
+    monkeypatch.setattr(sweep_module, "SELECT_ROADS", 3)
+    text = TINY.replace("seeds = [0, 1]", "seeds = [0]").replace('"redebus", "redebus-mu80"', '"redebus"')
+    result = run_sweep(load_sweep(_file(tmp_path, text + 'model = "selected"\n')), tmp_path / "out",
+                       LocalExecutor(1))  # fmt: skip
+    (run,) = result["runs"]
+    folder = Path(run["folder"])
+    assert run["policy"] == str(folder / "selected" / "model.zip")
+    selection = json.loads((folder / "selected" / "selection.json").read_text())
+    assert len(selection["models"]) == 11 and all(m["episodes"] == 3 for m in selection["models"])
+    assert {t["seed"] for m in selection["models"] for t in m["tasks"]} == {HELD_OUT_SEED}
+    chosen = Path(selection["selected"]["model"]).read_bytes()
+    assert (folder / "selected" / "model.zip").read_bytes() == chosen
 
 
 def test_a_run_recorded_before_a_neutral_envconfig_field_is_the_same_run() -> None:
