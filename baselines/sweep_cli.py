@@ -8,7 +8,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-from descent_env.cli.args import input_file, number, output_dir
+from descent_env.cli.args import input_file, json_table, number, output_dir
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -52,6 +52,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     t.add_argument("--road", default="l218-like", help="the train task trained on (l218-like or procedural)")
     t.add_argument("--eval-road", default="l218-like", help="the train task of the held-out evaluations")
+    t.add_argument(
+        "--eval-episodes",
+        type=number(1, 1_000, integer=True),
+        default=1,
+        help="episodes an evaluation (on procedural: that many fresh roads, the same at every evaluation)",
+    )
     t.add_argument("--trials", type=number(1, 100_000, integer=True), default=20, help="trials to run")
     t.add_argument("--timeout-s", type=number(1, 1e7), help="stop starting trials after this wall time")
     t.add_argument(
@@ -83,6 +89,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="KWARG=VALUE",
         help="an SB3 argument every trial trains with, not searched (as descent train's --sb3; "
         "e.g. 'policy_kwargs={\"n_critics\": 6}'); repeatable",
+    )
+    t.add_argument(
+        "--enqueue",
+        metavar="JSON",
+        type=json_table,
+        help="a point of the search tried as the study's next trial unless one holds it (the reference: "
+        "e.g. the defaults), its parameters as trials.csv's params column names them",
     )
     t.add_argument(
         "--threads", type=number(1, 256, integer=True), help="torch threads (default: torch's, the cores)"
@@ -142,9 +155,9 @@ def _tune(args: argparse.Namespace) -> int:
         raise ValueError(f"--env: {e}") from None
     result = tune(args.algo, args.out, road=args.road, trials=args.trials, timeout_s=args.timeout_s,
                   timesteps=args.timesteps, eval_steps=args.eval_steps, eval_road=args.eval_road,
-                  env_kwargs=env_kwargs, n_envs=args.n_envs, seed=args.seed,
+                  eval_episodes=args.eval_episodes, env_kwargs=env_kwargs, n_envs=args.n_envs, seed=args.seed,
                   startup_trials=args.startup_trials, threads=args.threads, seeds=args.seeds,
-                  fixed=_assignments(args.sb3, "--sb3", None))  # fmt: skip
+                  fixed=_assignments(args.sb3, "--sb3", None), enqueue=args.enqueue)  # fmt: skip
     if args.json:
         print(json.dumps(result, indent=2))
     else:

@@ -32,7 +32,7 @@ from baselines.sb3_args import (
     linear_start,
     noise_std_start,
 )
-from baselines.vec_env import make_vec_env
+from baselines.vec_env import SameEpisodes, make_vec_env
 from descent_env.bench.evaluate import POLICY_ENV_FIELDS
 from descent_env.files import replace_folder, write_atomic
 from descent_env.physics.params import RiderBike
@@ -120,7 +120,9 @@ def train(
 
     ``env_kwargs``: :class:`~descent_env.env.EnvConfig` fields (e.g. ``mu_range`` for domain
     randomisation, ``procedural=True`` to train on random roads). ``eval_road``: the held-out
-    road of the EvalCallback ("procedural" draws fixed random descents; None: no eval).
+    road of the EvalCallback ("procedural": fresh roads of the training's distribution, none
+    of its pool's, the same ``eval_episodes`` roads at every evaluation and in every run,
+    :data:`HELD_OUT_ROADS_SEED`; None: no eval).
     ``overrides``: SB3 keyword arguments replacing the defaults. ``eval_freq_steps`` and
     ``checkpoint_freq_steps``: env steps (over all riders) between held-out evaluations and
     between checkpoints. ``after_eval``: an SB3 callback called after each held-out
@@ -214,13 +216,10 @@ def train(
             CheckpointCallback(max(checkpoint_freq_steps // n, 1), str(folder / "checkpoints"), "model")
         ]
         if eval_road is not None:
-            # the task from its start, rewards −Δt (no shaping)
-            held_out = (
-                {**env_kwargs, "random_start": False, "road": "l218-like", "procedural": True}
-                if eval_road == "procedural"
-                else named_road_kwargs(env_kwargs, eval_road)
-            ) | {"qss_shaping": False}
+            held_out = held_out_kwargs(env_kwargs, eval_road)
             eval_vec = make_vec_env(1, seed=10_000 + seed, **held_out)
+            if eval_road == "procedural":  # the same fresh roads at every evaluation, in every run
+                eval_vec = SameEpisodes(eval_vec, HELD_OUT_ROADS_SEED)
             if normalize:
                 eval_vec = VecNormalize(eval_vec, norm_obs=False, norm_reward=False, training=False)
             callbacks.append(
@@ -282,6 +281,26 @@ def train(
             vec.close()
     replace_folder(folder, final)
     return final
+
+
+#: the seed of the fresh roads a run's held-out evaluations on "procedural" ride, whatever
+#: the training seed: runs of different seeds (a search's trials) are scored on the same
+#: roads (``descent select``'s are seeded 30_000 on: other roads)
+HELD_OUT_ROADS_SEED = 20_000
+
+
+def held_out_kwargs(env_kwargs: dict[str, Any], eval_road: str) -> dict[str, Any]:
+    """The env options of a run's held-out evaluations on ``eval_road``, each from its start,
+    rewards −Δt (no shaping): the named road (:func:`named_road_kwargs`), or for
+    "procedural" fresh roads of the run's distribution (its ranges, rider and
+    randomisation), none of its pool's (a pool's roads are seeds 0…K−1 of that
+    distribution, the training roads themselves)."""
+    if eval_road == "procedural":
+        fresh = {"road": "l218-like", "procedural": True, "procedural_pool": 0, "road_pool": ()}
+        held_out = {**env_kwargs, **fresh, "random_start": False}
+    else:
+        held_out = named_road_kwargs(env_kwargs, eval_road)
+    return held_out | {"qss_shaping": False}
 
 
 def named_road_kwargs(env_kwargs: dict[str, Any], road: str) -> dict[str, Any]:

@@ -12,7 +12,12 @@ The objective is the best held-out evaluation return of the trial (minus the tim
 eval road, crash penalties included), the model the benchmark's sweeps score (``model =
 "best"``); with ``seeds`` > 1, each trial trains that many seeds one after another and
 scores the mean of their bests (a setting that peaks for one seed alone scores less), the
-pruner seeing their evaluations in order, seed after seed. ``OUT/best.json`` holds the
+pruner seeing their evaluations in order, seed after seed. With ``eval_road =
+"procedural"`` each evaluation rides ``eval_episodes`` fresh roads of the training's
+distribution, the same at every evaluation and in every trial
+(:func:`baselines.train.held_out_kwargs`, ``HELD_OUT_ROADS_SEED``): the objective is then
+the mean return on roads none of the trial's pool, generalisation, where on l218-like it
+is one train road's time. ``OUT/best.json`` holds the
 best trial's SB3 arguments, ready for a sweep row's ``sb3`` table or ``descent train
 --sb3``; ``OUT/trials.csv`` every trial.
 """
@@ -151,6 +156,7 @@ def tune(
     timesteps: int = 200_000,
     eval_steps: int = 20_000,
     eval_road: str = "l218-like",
+    eval_episodes: int = 1,
     env_kwargs: dict[str, Any] | None = None,
     n_envs: int | None = None,
     seed: int = 0,
@@ -158,6 +164,7 @@ def tune(
     threads: int | None = None,
     seeds: int = 1,
     fixed: dict[str, Any] | None = None,
+    enqueue: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Search ``algo``'s hyperparameters on the train task ``road`` (see the module
     docstring); returns what ``OUT/best.json`` holds. ``threads``: torch's threads (two
@@ -168,11 +175,14 @@ def tune(
     here is not searched; one outside the search (``policy_kwargs.n_critics``,
     ``eval_target_actor``) is added; a fixed ``policy_kwargs`` is merged key by key with
     the drawn one. A study keeps its fixed arguments:
-    resuming it with others is refused."""
+    resuming it with others is refused. ``enqueue``: a point of the search (its parameters by
+    Optuna's names, ``trials.csv``'s ``params``, e.g. the defaults of :mod:`baselines.hyperparams`),
+    tried as the study's next trial unless a trial holds it already: the search's reference,
+    scored in the same study."""
     import optuna
 
     from baselines.sweep import train_env
-    from baselines.train import _plain, train
+    from baselines.train import HELD_OUT_ROADS_SEED, _plain, train
     from descent_env.bench.suite import TRAIN, tasks
 
     if algo not in SAMPLERS:
@@ -189,6 +199,8 @@ def tune(
     check_number("tune: startup_trials", startup_trials, 0, 10_000, integer=True)
     check_number("tune: threads", threads, 1, 256, integer=True, optional=True)
     check_number("tune: seeds", seeds, 1, 100, integer=True)
+    check_number("tune: eval_episodes", eval_episodes, 1, 1_000, integer=True)
+    eval_episodes = int(eval_episodes)
     check_sb3_kwargs(algo, fixed or {}, "tune: fixed")
     fixed = json.loads(json.dumps(_plain(fixed or {})))  # (as the study stores it: tuples as lists)
     if seed + seeds - 1 > 2**31 - 1:
@@ -204,6 +216,8 @@ def tune(
     probe = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))  # (in memory)
     for _ in range(PROBE_DRAWS):  # a fixed buffer under a drawn batch: refused now, not trial by trial
         check_sb3_kwargs(algo, SAMPLERS[algo](probe.ask(), fixed), "tune: fixed, with the search's draws")
+    if enqueue is not None:
+        _check_enqueued(algo, enqueue, fixed, probe)
     out.mkdir(parents=True, exist_ok=True)
 
     def objective(trial) -> float:
@@ -214,9 +228,9 @@ def tune(
         for k in range(seeds):
             report = _pruning_callback(trial, first_step=reported)
             train(base_road, algo, timesteps, seed + k, folder / f"s{seed + k}" if seeds > 1 else folder,
-                  env_kwargs=kwargs, eval_road=eval_road, eval_freq_steps=eval_steps, eval_episodes=1,
-                  n_envs=n_envs, progress_bar=False, overrides=params, checkpoint_freq_steps=timesteps,
-                  after_eval=report, optimum=False)  # fmt: skip
+                  env_kwargs=kwargs, eval_road=eval_road, eval_freq_steps=eval_steps,
+                  eval_episodes=eval_episodes, n_envs=n_envs, progress_bar=False, overrides=params,
+                  checkpoint_freq_steps=timesteps, after_eval=report, optimum=False)  # fmt: skip
             trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 1))
             if report.pruned:
                 raise optuna.TrialPruned()
@@ -250,6 +264,23 @@ def tune(
         raise ValueError(
             f"tune: {out / 'study.db'} fixes {json.dumps(stored)}; fixed {json.dumps(fixed)} would mix them"
         )
+    evaluation: dict[str, Any] = {"eval_road": eval_road, "eval_episodes": eval_episodes}
+    if eval_road == "procedural":
+        evaluation["roads_seed"] = HELD_OUT_ROADS_SEED
+    stored = study.user_attrs.get("evaluation")
+    if stored is None and study.trials and evaluation != {"eval_road": eval_road, "eval_episodes": 1}:
+        raise ValueError(  # (before it: one episode an evaluation, and "procedural" on a pool's roads)
+            f"tune: {out / 'study.db'} was scored before eval_episodes, one episode an evaluation (on "
+            f"'procedural': the pool's roads); {json.dumps(evaluation)} would mix them"
+        )
+    if stored is not None and stored != evaluation:
+        raise ValueError(
+            f"tune: {out / 'study.db'} evaluates {json.dumps(stored)}; "
+            f"{json.dumps(evaluation)} would mix them"
+        )
+    study.set_user_attr("evaluation", evaluation)
+    if enqueue is not None:
+        study.enqueue_trial(enqueue, skip_if_exists=True)
     study.set_user_attr("seeds", seeds)
     study.set_user_attr("fixed", fixed)
 
@@ -268,6 +299,31 @@ def tune(
     return write_results(study, algo, road, out)
 
 
+def _check_enqueued(algo: str, point: Any, fixed: dict[str, Any], probe) -> None:
+    """``point`` a point of ``algo``'s search under ``fixed``: a table of its parameters,
+    each a value the search may draw (a float in its range, a choice among its choices)."""
+    import warnings
+
+    if not isinstance(point, dict):
+        raise ValueError(f"tune: enqueue: must be a table of the search's parameters, got {point!r}")
+    names = set(probe.trials[0].params)
+    held = sorted(set(point) & (set(fixed) | set(fixed.get("policy_kwargs", {}))))
+    if held:
+        raise ValueError(f"tune: enqueue: {held} are fixed (--sb3), not searched")
+    unknown = sorted(set(point) - names)
+    if unknown:
+        raise ValueError(f"tune: enqueue: {unknown} are none of the search's parameters {sorted(names)}")
+    probe.enqueue_trial(point)
+    trial = probe.ask()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # (Optuna warns of a float outside its range, and uses it)
+            drawn = SAMPLERS[algo](trial, fixed)
+    except (ValueError, TypeError, UserWarning) as e:
+        raise ValueError(f"tune: enqueue: {point!r}: {e}") from None
+    check_sb3_kwargs(algo, drawn, "tune: enqueue")
+
+
 class _Stopped(BaseException):
     """A trial stopped by SIGTERM or Ctrl-C (the exception it carries), past Optuna's handlers."""
 
@@ -279,11 +335,12 @@ def write_results(study, algo: str, road: str, out: Path) -> dict[str, Any]:
     done = [t for t in study.trials if t.state == states.COMPLETE]
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["trial", "state", "value", "seed_bests", "wall_s", "sb3"])
+    w.writerow(["trial", "state", "value", "seed_bests", "wall_s", "sb3", "params"])
     for t in study.trials:
         bests = t.user_attrs.get("seed_bests")
         w.writerow([t.number, t.state.name, t.value, "" if bests is None else json.dumps(bests),
-                    t.user_attrs.get("wall_s"), json.dumps(t.user_attrs.get("sb3"))])  # fmt: skip
+                    t.user_attrs.get("wall_s"), json.dumps(t.user_attrs.get("sb3")),
+                    json.dumps(t.params)])  # fmt: skip
     write_atomic(out / "trials.csv", buf.getvalue())
     result: dict[str, Any] = {
         "algo": algo,

@@ -8,6 +8,7 @@ conventions: a finished rider is reset in the same step, its last observation go
 ``info["episode"]`` (as SB3's Monitor writes them). :func:`make_vec_env` picks it, or
 SB3's DummyVecEnv of monitored DescentEnvs where the vector env does not cover the
 options (fresh procedural roads every episode; mass, C_dA or power randomisation).
+:class:`SameEpisodes` makes every evaluation of an EvalCallback ride the same episodes.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import time
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
 from descent_env.env import DescentEnv, DescentVectorEnv
 
@@ -104,3 +105,21 @@ def make_vec_env(num_envs: int, seed: int | None = None, **env_kwargs: Any) -> V
     vec = DummyVecEnv([lambda: Monitor(DescentEnv(**env_kwargs)) for _ in range(num_envs)])
     vec.seed(seed)
     return vec
+
+
+class SameEpisodes(VecEnvWrapper):
+    """``venv`` seeded with ``seed`` at every ``reset``: SB3's ``evaluate_policy`` resets
+    its env once an evaluation and lets each episode's end reset the next, so every
+    evaluation rides the same sequence of episodes (the same fresh procedural roads, the
+    same draws), and a run's evaluations compare checkpoints, not roads."""
+
+    def __init__(self, venv: VecEnv, seed: int) -> None:
+        super().__init__(venv)
+        self.episode_seed = int(seed)
+
+    def reset(self) -> np.ndarray:
+        self.venv.seed(self.episode_seed)
+        return self.venv.reset()
+
+    def step_wait(self):
+        return self.venv.step_wait()

@@ -4,6 +4,7 @@ in range), so that bad input is a clear argparse error (exit 2) before any work 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -57,6 +58,28 @@ def numbers(
 
     parse.__name__ = "numbers"
     return parse
+
+
+def json_table(text: str) -> dict:
+    """An argparse type: a JSON object (NaN and infinities refused: JSON has none, and a
+    number too large for a float, ``1e999``, is one)."""
+
+    def refuse(constant: str):
+        raise argparse.ArgumentTypeError(
+            f"expected a JSON object of finite numbers, got {constant} in {text!r}"
+        )
+
+    def finite(number: str) -> float:
+        value = float(number)
+        return value if math.isfinite(value) else refuse(number)
+
+    try:
+        value = json.loads(text, parse_constant=refuse, parse_float=finite)
+    except json.JSONDecodeError as e:
+        raise argparse.ArgumentTypeError(f"expected a JSON object, got {text!r} ({e.msg})") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object, got {text!r}")
+    return value
 
 
 def output_dir(text: str) -> Path:

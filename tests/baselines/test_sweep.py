@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from pathlib import Path
 
 import gymnasium as gym
@@ -484,6 +485,57 @@ def test_a_search_over_two_seeds_scores_the_mean_of_their_best_evaluations(tmp_p
         tune("ppo", tmp_path / "other", seeds=0)
 
 
+def test_a_search_on_held_out_procedural_roads_scores_the_mean_over_its_episodes(tmp_path) -> None:
+    optuna = pytest.importorskip("optuna")
+    from baselines.tune import tune
+
+    kwargs = {"timesteps": 256, "eval_steps": 128, "n_envs": 2, "startup_trials": 1, "road": "procedural",
+              "env_kwargs": {"procedural_pool": 4, "procedural_length_m": 300.0}}  # fmt: skip
+    result = tune("ppo", tmp_path, trials=1, eval_road="procedural", eval_episodes=3, **kwargs)
+    # the reference: the trial's evaluations as its EvalCallback wrote them, three roads each
+    results = np.load(tmp_path / "trials" / "0000" / "eval" / "evaluations.npz")["results"]
+    assert results.shape == (2, 3)
+    assert result["value"] == pytest.approx(results.mean(axis=1).max())
+    with pytest.raises(ValueError, match=r'evaluates \{"eval_road": "procedural", "eval_episodes": 3, '):
+        tune("ppo", tmp_path, trials=1, eval_road="procedural", eval_episodes=1, **kwargs)
+    study = optuna.load_study(study_name="ppo-procedural", storage=f"sqlite:///{tmp_path / 'study.db'}")
+    study.set_user_attr("evaluation", None)  # as a study of before eval_episodes
+    with pytest.raises(ValueError, match="was scored before eval_episodes, one episode an evaluation"):
+        tune("ppo", tmp_path, trials=1, eval_road="procedural", eval_episodes=3, **kwargs)
+    for bad in (0, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="eval_episodes: must"):
+            tune("ppo", tmp_path / "other", eval_episodes=bad)
+
+
+def test_a_search_tries_an_enqueued_point_first_and_once(tmp_path) -> None:
+    pytest.importorskip("optuna")
+    from baselines.tune import tune
+
+    kwargs = {"timesteps": 256, "eval_steps": 128, "n_envs": 2, "startup_trials": 2, "road": "procedural",
+              "env_kwargs": {"procedural_pool": 4, "procedural_length_m": 300.0}}  # fmt: skip
+    point = {"n_steps": 64, "learning_rate": 3e-4, "batch_size": 64, "n_epochs": 5, "gamma": 0.995,
+             "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 1e-8, "net_arch": "small",
+             "log_std_init": -1.0}  # fmt: skip
+    tune("ppo", tmp_path, trials=1, enqueue=point, **kwargs)
+    tune("ppo", tmp_path, trials=1, enqueue=point, **kwargs)  # the same command again: tried once
+    with (tmp_path / "trials.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    # the reference: the runs as train recorded them
+    meta = json.loads((tmp_path / "trials" / "0000" / "meta.json").read_text())["sb3_kwargs"]
+    assert meta["n_steps"] == 64 and meta["n_epochs"] == 5 and meta["policy_kwargs"]["net_arch"] == [64, 64]
+    assert len(rows) == 2 and json.loads(rows[1]["sb3"]) != json.loads(rows[0]["sb3"])
+    assert json.loads(rows[0]["params"]) == point  # (the names --enqueue takes)
+    for bad, message in (({"lr": 1e-3}, r"\['lr'\] are none of the search's parameters"),
+                         ({"n_steps": 300}, "300"), ({"learning_rate": 5e-3}, "learning_rate"),
+                         ({"ent_coef": 0.0}, "invalid value for the case log=True"),
+                         ([1], "must be a table")):  # fmt: skip
+        with pytest.raises(ValueError, match=f"tune: enqueue: .*({message})"):
+            tune("ppo", tmp_path / "other", enqueue=bad, **kwargs)
+    with pytest.raises(ValueError, match=r"tune: enqueue: \['gamma'\] are fixed \(--sb3\), not searched"):
+        tune("ppo", tmp_path / "other", enqueue={"gamma": 0.99}, fixed={"gamma": 0.99}, **kwargs)
+    assert not (tmp_path / "other").exists()
+
+
 def test_a_search_trains_every_trial_with_its_fixed_arguments_and_keeps_them(tmp_path) -> None:
     pytest.importorskip("optuna")
     from baselines.tune import tune
@@ -524,6 +576,12 @@ def test_descent_tune_refuses_a_bad_fixed_argument_with_exit_status_2(tmp_path, 
                            ("tau", "--sb3 'tau': expected NAME=VALUE")):  # fmt: skip
         assert main([*base, "--sb3", value]) == 2
         assert message in capsys.readouterr().err
+    for value in ("0", "nan", "2.5", "1e6"):
+        assert main([*base, "--eval-episodes", value]) == 2
+        assert "--eval-episodes" in capsys.readouterr().err
+    for value in ("[1]", '{"learning_rate": NaN}', '{"learning_rate": 1e999}', "{", '{"tau": 9}'):
+        assert main([*base, "--enqueue", value]) == 2
+        assert re.search("--enqueue|tune: enqueue", capsys.readouterr().err)
     assert list((tmp_path / "study").iterdir()) == []  # (the CLI makes --out; no study in it)
 
 

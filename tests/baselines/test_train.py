@@ -289,6 +289,37 @@ def test_training_on_a_pool_with_named_roads_evaluates_on_a_held_out_road(tmp_pa
     assert load_agent(path).meta["env_kwargs"]["road_pool"] == ["redebus"]
 
 
+def test_held_out_procedural_evaluations_ride_the_same_fresh_roads_none_of_the_pool(tmp_path) -> None:
+    """eval_road "procedural": every evaluation rides the same fresh roads, none of the
+    training pool's (a pool's roads are seeds 0…K−1 of the distribution: before, the
+    held-out env kept the pool and each evaluation drew other training roads), and runs
+    of other seeds ride the same ones (a search's trials are compared on them)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Roads(BaseCallback):  # the eval env's road after each evaluation, the next to ride
+        def __init__(self) -> None:
+            super().__init__()
+            self.seen: list[str] = []
+
+        def _on_step(self) -> bool:
+            self.seen.append(self.parent.eval_env.get_attr("road")[0].name)
+            return True
+
+    tiny = {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
+    pool = {"procedural": True, "procedural_pool": 3, "procedural_length_m": 300.0}
+    seen = []
+    for seed in (0, 1):
+        roads = Roads()
+        path = train("l218-like", "ppo", 384, seed, tmp_path / f"s{seed}", env_kwargs=pool,
+                     eval_road="procedural", eval_freq_steps=128, eval_episodes=2, n_envs=2,
+                     progress_bar=False, overrides=tiny, after_eval=roads)  # fmt: skip
+        assert np.load(path / "eval" / "evaluations.npz")["results"].shape == (3, 2)
+        assert len(roads.seen) == 3 and len(set(roads.seen)) == 1  # the same sequence each time
+        seen.append(roads.seen[0])
+    pool_roads = {f"procedural-{k}" for k in range(3)}
+    assert seen[0] == seen[1] and seen[0].startswith("procedural-") and seen[0] not in pool_roads
+
+
 def test_a_run_trained_on_shaped_rewards_is_evaluated_on_the_plain_ones(tmp_path) -> None:
     """``qss_shaping`` is the training's: the held-out evaluation's return is minus the
     time (and penalty) of the ride, as the checkpoint saved with it rides an unshaped env."""
