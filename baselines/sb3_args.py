@@ -7,8 +7,8 @@ and the value, not SB3's error mid-training (``n_critics = 0``: "optimizer got a
 parameter list") nor a run silently trained on nonsense (γ = 2, τ = 0, ``gradient_steps =
 0``, a layer of width 0 all train without a word from SB3). Also the ``"lin_X"`` schedule
 notation and the arguments descent adds to SB3's (``normalize_reward``, ``clip_reward``,
-``reward_scale_s``, ``action_noise_std``, ``critic_layer_norm``, TD3's ``clip_q_target`` and
-``eval_target_actor``).
+``reward_scale_s``, ``action_noise_std``, ``critic_layer_norm``, TD3's ``action_noise_beta``,
+``clip_q_target`` and ``eval_target_actor``).
 
 Imports: :mod:`descent_env.errors` and :mod:`baselines.hyperparams` only (checking needs
 no SB3 class).
@@ -230,6 +230,9 @@ ARGUMENTS: dict[str, dict[str, Callable[[str, Any], None]]] = {
         "policy_delay": _int(1, 1_000),
         "target_policy_noise": _real(0.0, 10.0),
         "target_noise_clip": _real(0.0, 10.0),
+        # the exploration noise's colour: power spectral density ∝ f^-β along a rider's steps
+        # (0 white, 1 pink: baselines.noise.ColoredNoise)
+        "action_noise_beta": _real(0.0, 2.0),
         "clip_q_target": _bool,  # baselines.critics: the target critics' values clipped at 0
         "eval_target_actor": _bool,  # baselines.target_actor: evaluate and save the averaged actor
     },
@@ -288,8 +291,8 @@ def check_sb3_kwargs(algo: str, kwargs: Any, where: str) -> None:
     """A ``ValueError`` naming ``where`` (and ``.<field>``) and the value unless ``kwargs``
     holds only SB3 arguments of ``algo`` that descent knows (with ``normalize_reward``,
     ``clip_reward`` and ``reward_scale_s`` for every algorithm, ``action_noise_std`` and
-    ``critic_layer_norm`` for SAC and TD3, ``clip_q_target`` and ``eval_target_actor`` for
-    TD3), each in its range;
+    ``critic_layer_norm`` for SAC and TD3, ``action_noise_beta``, ``clip_q_target`` and
+    ``eval_target_actor`` for TD3), each in its range;
     ``policy_kwargs`` likewise."""
     if algo not in ARGUMENTS:
         raise ValueError(f"{where}: algo {algo!r} is none of {', '.join(sorted(ARGUMENTS))}")
@@ -300,6 +303,13 @@ def check_sb3_kwargs(algo: str, kwargs: Any, where: str) -> None:
         raise ValueError(f"{where}.{refused[0]}: may not be set ({REFUSED[refused[0]]})")
     if algo == "ppo" and "action_noise_std" in kwargs:
         raise ValueError(f"{where}.action_noise_std: is for SAC and TD3 (PPO's noise is its policy's)")
+    if algo != "td3" and "action_noise_beta" in kwargs:  # SAC: SB3 would add it to the sampled action
+        raise ValueError(f"{where}.action_noise_beta: is for TD3 (SAC's and PPO's noise is their policy's)")
+    if "action_noise_beta" in kwargs and not isinstance(kwargs.get("action_noise_std"), numbers.Real):
+        raise ValueError(
+            f"{where}.action_noise_beta: colours a constant noise; give action_noise_std as a number "
+            f"(got {kwargs.get('action_noise_std')!r})"
+        )
     args = ARGUMENTS[algo]
     check_known_fields(kwargs, set(args) | {"policy_kwargs"}, where)
     for key, value in kwargs.items():

@@ -295,9 +295,10 @@ def sweep_job(job: dict[str, Any]) -> dict[str, Any]:
         if old is None or _trained_otherwise(old, training):
             _train(training, folder)
             trained_as = {"trained_as": _digest(_as_trained(training))}
-        elif old.get("scoring") == scoring:
+        elif old.get("scoring") == scoring and Path(str(old.get("folder"))).resolve() == folder.resolve():
             return old
-        else:  # rescored: it was trained as its old record says (a record older than the field: none)
+        else:  # rescored (a record of another scoring, or of the folder it was copied from): it was
+            # trained as its old record says (a record older than the field: none)
             trained_as = {k: old[k] for k in ("trained_as",) if k in old}
         meta = json.loads((folder / "meta.json").read_text())
         record = {"row": job["row"], "folder": str(folder), "training": training, **trained_as,

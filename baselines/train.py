@@ -129,8 +129,11 @@ def train(
     evaluation (its ``parent`` the EvalCallback; returning False stops the training).
     ``overrides["action_noise_std"]`` (SAC, TD3): Gaussian exploration noise of that
     standard deviation on each action (SB3's ``NormalActionNoise``); ``"lin_X"``: X decayed
-    linearly to 0 over the run. ``overrides["normalize_reward"]``: False trains on the raw
-    rewards (seconds) instead of the defaults' VecNormalize-scaled ones (every algorithm's
+    linearly to 0 over the run; ``overrides["action_noise_beta"]`` (TD3, with a numeric
+    ``action_noise_std``): that noise coloured, its power spectral density ∝ f^−β along a
+    rider's steps (1: pink noise, :class:`~baselines.noise.ColoredNoise`).
+    ``overrides["normalize_reward"]``: False trains on the raw rewards (seconds) instead of
+    the defaults' VecNormalize-scaled ones (every algorithm's
     default: True); ``overrides["clip_reward"]``: VecNormalize's clip of a scaled reward
     (default :data:`CLIP_REWARD`, SB3's); ``overrides["reward_scale_s"]``: every reward
     divided by this fixed scale (seconds) instead of VecNormalize's running std of the
@@ -159,6 +162,7 @@ def train(
     schedules = {k: schedule(kwargs[k], k) for k in ("learning_rate", "clip_range") if k in kwargs}
     n = int(n_envs or spec["n_envs"])
     noise_std = kwargs.pop("action_noise_std", None)
+    noise_beta = kwargs.pop("action_noise_beta", None)
     normalize = kwargs.pop("normalize_reward", spec["normalize_reward"])
     clip_reward = kwargs.pop("clip_reward", CLIP_REWARD)
     reward_scale = kwargs.pop("reward_scale_s", None)
@@ -169,7 +173,7 @@ def train(
         raise ValueError("train: sb3.eval_target_actor: evaluates on the eval road, and there is none")
     if timesteps < 1:
         raise ValueError(f"train: timesteps must be >= 1, got {timesteps}")
-    noise = _action_noise(noise_std, draws=max(1, timesteps // n))  # a draw per rider per step
+    noise = _action_noise(noise_std, noise_beta, draws=max(1, timesteps // n))  # a draw a rider a step
     for name, steps in (
         ("eval_freq_steps", eval_freq_steps),
         ("checkpoint_freq_steps", checkpoint_freq_steps),
@@ -243,6 +247,7 @@ def train(
             "hyperparams_version": VERSION,
             "sb3_kwargs": {k: v for k, v in kwargs.items() if k != "policy_kwargs"}
             | ({} if noise_std is None else {"action_noise_std": noise_std})
+            | ({} if noise_beta is None else {"action_noise_beta": noise_beta})
             | {"normalize_reward": normalize}
             | ({"clip_reward": clip_reward} if normalize else {})
             | ({} if reward_scale is None else {"reward_scale_s": reward_scale})
@@ -311,16 +316,19 @@ def named_road_kwargs(env_kwargs: dict[str, Any], road: str) -> dict[str, Any]:
             "survey_share": 1.0}  # fmt: skip
 
 
-def _action_noise(std: Any, draws: int) -> dict[str, Any]:
+def _action_noise(std: Any, beta: float | None, draws: int) -> dict[str, Any]:
     """SB3's ``action_noise`` argument for a noise standard deviation (none for None); for
-    ``"lin_X"``, X decayed linearly to 0 over each rider's ``draws`` draws."""
+    ``"lin_X"``, X decayed linearly to 0 over each rider's ``draws`` draws; with ``beta``,
+    coloured noise of that exponent (:class:`~baselines.noise.ColoredNoise`)."""
     if std is None:
         return {}
     from stable_baselines3.common.noise import NormalActionNoise
 
-    from baselines.noise import DecayingNormalNoise
+    from baselines.noise import ColoredNoise, DecayingNormalNoise
 
     start = noise_std_start(std)
+    if beta is not None:
+        return {"action_noise": ColoredNoise(start, float(beta))}
     if isinstance(std, str):
         return {"action_noise": DecayingNormalNoise(start, draws)}
     return {"action_noise": NormalActionNoise(np.zeros(2), np.full(2, float(start)))}
@@ -473,11 +481,11 @@ def _model_from_meta(meta: dict[str, Any]):
     for k in ("learning_rate", "clip_range"):
         if k in kwargs:
             kwargs[k] = schedule(kwargs[k], k)
-    kwargs.pop("action_noise_std", None)  # exploration: not needed to act
-    kwargs.pop("normalize_reward", None)  # the training env's wrapper: not needed to act
-    kwargs.pop("clip_reward", None)
-    kwargs.pop("reward_scale_s", None)
-    kwargs.pop("eval_target_actor", None)  # the EvalCallback's: a saved best holds that actor already
+    # not needed to act: the exploration, the training env's wrapper, and the EvalCallback's
+    # choice (a saved best holds that actor already)
+    for key in ("action_noise_std", "action_noise_beta", "normalize_reward", "clip_reward", "reward_scale_s",
+                "eval_target_actor"):  # fmt: skip
+        kwargs.pop(key, None)
     # the critics' layout (their weights are loaded) and the targets' clip
     policy_class, extra = policy_for(meta["algo"], **{k: kwargs.pop(k, False) for k in CRITIC_OPTIONS})
     if "buffer_size" in kwargs:  # off-policy: no replay buffer is needed to act

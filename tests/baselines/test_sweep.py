@@ -84,6 +84,10 @@ def _file(tmp_path: Path, text: str) -> Path:
             "rows.td3.sb3.action_noise_std: must lie in",
         ),
         (
+            TD3_ROW + "sb3 = { action_noise_beta = 1.0 }",
+            "rows.td3.sb3.action_noise_beta: colours a constant noise; give action_noise_std as a number",
+        ),
+        (
             TD3_ROW + "sb3 = { normalize_reward = 1 }",
             "rows.td3.sb3.normalize_reward: must be true or false, got 1",
         ),
@@ -210,6 +214,27 @@ def test_a_sweep_again_reuses_its_runs_rescores_them_and_refuses_other_settings(
     assert model.stat().st_mtime_ns == stamp
 
 
+def test_a_run_copied_under_another_row_is_that_rows_run_scored_from_its_new_folder(
+    tiny_sweep, tmp_path
+) -> None:
+    """A run folder copied to another row of the same settings (the way to rescore runs under
+    a new row) counts for that row, its policy the copy's: it was taken with its old record's
+    row and folder, so the new row's table left it out without a word."""
+    import shutil
+
+    sweep, out, first = tiny_sweep
+    copied = tmp_path / "out"
+    shutil.copytree(out / "ppo" / "s0", copied / "again" / "s0")
+    text = TINY.replace("seeds = [0, 1]", "seeds = [0]").replace("[rows.ppo]", "[rows.again]")
+    result = run_sweep(load_sweep(_file(tmp_path, text)), copied, LocalExecutor(1))
+    (run,) = result["runs"]
+    assert run["row"] == "again" and run["folder"] == str(copied / "again" / "s0")
+    assert Path(run["policy"]).is_relative_to(copied / "again" / "s0")
+    assert result["rows"][0]["seeds"] == 1 and result["rows"][0]["failed"] == 0
+    assert run["tasks"] == first["runs"][0]["tasks"]  # the same model, scored alike
+    assert run["trained_as"] == first["runs"][0]["trained_as"]  # not trained again
+
+
 def test_a_selected_row_scores_what_descent_select_keeps_on_held_out_procedural_roads(
     tmp_path, monkeypatch
 ) -> None:
@@ -314,12 +339,15 @@ def test_the_sweep_command_exits_2_on_a_bad_file_and_lists_a_dry_run_of_all_or_s
         assert message in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("std", [0.3, "lin_0.3"])
-def test_td3_exploration_noise_is_recorded_and_its_model_loads(tmp_path, std) -> None:
+@pytest.mark.parametrize(
+    "noise", [{"action_noise_std": 0.3}, {"action_noise_std": "lin_0.3"},
+              {"action_noise_std": 0.3, "action_noise_beta": 1.0}],
+)  # fmt: skip
+def test_td3_exploration_noise_is_recorded_and_its_model_loads(tmp_path, noise) -> None:
     run = train("redebus", "td3", 300, 0, tmp_path / "td3", eval_road=None, n_envs=2, progress_bar=False,
-                overrides={"learning_starts": 100, "action_noise_std": std}, optimum=False)  # fmt: skip
+                overrides={"learning_starts": 100, **noise}, optimum=False)  # fmt: skip
     meta = json.loads((run / "meta.json").read_text())
-    assert meta["sb3_kwargs"]["action_noise_std"] == std
+    assert {k: meta["sb3_kwargs"][k] for k in noise} == noise
     load_agent(run)
     with pytest.raises(ValueError, match="action_noise_std: must lie in"):
         train(
