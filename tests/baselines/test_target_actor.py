@@ -90,8 +90,10 @@ def test_select_rides_the_averaged_actor_of_a_run_that_evaluated_it(runs, capsys
     from descent_env.cli import main
 
     env_kwargs = json.loads((runs[1] / "meta.json").read_text())["env_kwargs"]
+    returns = []
     for run, averaged in zip(runs, (False, True), strict=True):
         selection = select_checkpoint(run, [road_task(run, "redebus")])
+        returns.append([r["total_return"] for r in selection["models"]])
         assert selection["actor"] == ("averaged" if averaged else "saved")
         assert [p.name for p in run.iterdir() if p.name.startswith(".")] == []  # no copies left
         for row in selection["models"]:  # the reference: SB3's load, the target copied in by hand
@@ -102,8 +104,6 @@ def test_select_rides_the_averaged_actor_of_a_run_that_evaluated_it(runs, capsys
         chosen = TD3.load(selection["selected"]["model"], device="cpu").policy
         kept = load_agent(run / "selected" / "model.zip").model.policy
         assert _equal(_weights(kept.actor), _weights(chosen.actor_target if averaged else chosen.actor))
-    returns = [[r["total_return"] for r in select_checkpoint(run, [road_task(run, "redebus")])["models"]]
-               for run in runs]  # fmt: skip
     assert returns[0] != returns[1]  # the same training, the two actors ride apart
     assert main(["select", str(runs[1]), "--road", "redebus"]) == 0
     assert "(its averaged actor) ->" in capsys.readouterr().out
