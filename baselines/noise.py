@@ -48,12 +48,13 @@ class DecayingNormalNoise(ActionNoise):
 
 
 class ColoredNoise(ActionNoise):
-    """Gaussian noise of standard deviation ``std`` (each sequence's) on each of ``dim`` actions whose power
-    spectral density along a rider's steps falls as f^−``beta``: 0 white (SB3's
-    ``NormalActionNoise``), 1 pink, 2 red (a random walk's, near Ornstein-Uhlenbeck's). Pink
-    noise explores in runs of a few steps to a whole sequence, between white noise's jitter
-    and red noise's drift; it was the best default of the off-policy agents' measurements
-    of Eberhard et al., "Pink noise is all you need", ICLR 2023.
+    """Gaussian noise of standard deviation ``std`` (each sequence's) on each of ``dim``
+    actions, its power spectral density along a rider's steps falling as f^−``beta``: 0
+    white (SB3's ``NormalActionNoise``), 1 pink, 2 red (a random walk's, near
+    Ornstein-Uhlenbeck's). Pink noise explores in runs of a few steps to a whole sequence,
+    between white noise's jitter and red noise's drift; it was the best default of the
+    off-policy agents' measurements of Eberhard et al., "Pink noise is all you need", ICLR
+    2023.
 
     Drawn a sequence of ``steps`` steps at a time (``colorednoise.powerlaw_psd_gaussian``,
     unit variance), a new one at each episode's start (SB3 resets a rider's noise at its

@@ -133,8 +133,8 @@ def train(
     ``action_noise_std``): that noise coloured, its power spectral density ∝ f^−β along a
     rider's steps (1: pink noise, :class:`~baselines.noise.ColoredNoise`).
     ``overrides["normalize_reward"]``: False trains on the raw rewards (seconds) instead of
-    the defaults' VecNormalize-scaled ones (every algorithm's
-    default: True); ``overrides["clip_reward"]``: VecNormalize's clip of a scaled reward
+    the defaults' VecNormalize-scaled ones (every algorithm's default: True);
+    ``overrides["clip_reward"]``: VecNormalize's clip of a scaled reward
     (default :data:`CLIP_REWARD`, SB3's); ``overrides["reward_scale_s"]``: every reward
     divided by this fixed scale (seconds) instead of VecNormalize's running std of the
     discounted return, then clipped as above; ``overrides["critic_layer_norm"]`` (SAC, TD3): True
