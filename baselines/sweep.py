@@ -42,10 +42,8 @@ keeps some of the rows. The table:
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import hashlib
-import io
 import json
 import os
 import re
@@ -63,7 +61,7 @@ from baselines.sb3_args import check_sb3_kwargs, check_sb3_with_env, with_defaul
 from descent_env.bench.suite import DEFAULT_SUITE, SPLITS, TEST, TRAIN, tasks
 from descent_env.cli import package_version
 from descent_env.errors import check_known_fields, check_number
-from descent_env.files import write_atomic
+from descent_env.files import csv_text, write_atomic
 
 RUN_RECORD = "sweep_run.json"
 MODELS = ("best", "final", "selected")
@@ -452,7 +450,8 @@ def run_sweep(sweep: Sweep, out: str | Path, executor=None, threads: int | None 
 
 def summarise(sweep: Sweep, records: list[dict[str, Any]]) -> dict[str, Any]:
     """Per row: IQM and mean score with 95 % stratified bootstrap intervals over its seeds ×
-    tasks, the finish rate, each task's finish rate and median gap, steps and wall time."""
+    tasks, the finish rate, each task's finish rate and its finished seeds' median, smallest
+    and largest gap, steps and wall time."""
     from baselines.stats import summary
 
     rows = []
@@ -469,7 +468,9 @@ def summarise(sweep: Sweep, records: list[dict[str, Any]]) -> dict[str, Any]:
             for k, name in enumerate(sweep.tasks):
                 gaps = [r["tasks"][k]["gap_pct"] for r in ok if r["tasks"][k]["gap_pct"] is not None]
                 per_task[name] = {"finish_rate": float(np.mean([r["tasks"][k]["finish_rate"] for r in ok])),
-                                  "gap_pct_median": float(np.median(gaps)) if gaps else None}  # fmt: skip
+                                  "gap_pct_median": float(np.median(gaps)) if gaps else None,
+                                  "gap_pct_min": min(gaps, default=None),
+                                  "gap_pct_max": max(gaps, default=None)}  # fmt: skip
             entry |= summary(scores) | {
                 "finish_rate": float(np.mean([r["finish_rate"] for r in ok])),
                 "train_wall_s_median": float(np.median(walls)) if walls else None,
@@ -505,28 +506,28 @@ def markdown(result: dict[str, Any]) -> str:
         cells = []
         for n in names:
             t = r["per_task"][n]
-            gap = "" if t["gap_pct_median"] is None else f", +{t['gap_pct_median']:.1f} %"
+            gap = "" if t["gap_pct_median"] is None else f", {t['gap_pct_median']:+.1f} %"
+            if t["gap_pct_min"] != t["gap_pct_max"]:  # two seeds or more finished, not alike
+                gap += f" ({t['gap_pct_min']:+.1f} … {t['gap_pct_max']:+.1f})"
             cells.append(f"{t['finish_rate']:.0%}{gap}")
         lines.append(f"| {r['row']} | " + " | ".join(cells) + " |\n")
     lines.append(
         "\nScores T_opt / T per task (0 for a crash); IQM and mean over seeds × tasks with 95 % "
         "stratified bootstrap intervals; per task: the share of seeds that finished, the median gap of "
-        "those.\n"
+        "those (their fastest … slowest in brackets).\n"
     )
     return "".join(lines)
 
 
 def runs_csv(result: dict[str, Any]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(["row", "seed", "folder", "steps", "train_wall_s", "mean_score", "finish_rate", "error",
-                *result["tasks"]])  # fmt: skip
+    rows = []
     for r in result["runs"]:
         by = {t["task"]: t["score"] for t in r.get("tasks", [])}
-        w.writerow([r["row"], r["training"]["seed"], r["folder"], r.get("steps"), r.get("train_wall_s"),
-                    r.get("mean_score"), r.get("finish_rate"), r.get("error", ""),
-                    *(by.get(n) for n in result["tasks"])])  # fmt: skip
-    return buf.getvalue()
+        rows.append([r["row"], r["training"]["seed"], r["folder"], r.get("steps"), r.get("train_wall_s"),
+                     r.get("mean_score"), r.get("finish_rate"), r.get("error", ""),
+                     *(by.get(n) for n in result["tasks"])])  # fmt: skip
+    return csv_text(["row", "seed", "folder", "steps", "train_wall_s", "mean_score", "finish_rate", "error",
+                     *result["tasks"]], rows)  # fmt: skip
 
 
 def write_tables(result: dict[str, Any], out: Path) -> list[Path]:

@@ -24,8 +24,6 @@ best trial's SB3 arguments, ready for a sweep row's ``sb3`` table or ``descent t
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import time
 from collections.abc import Callable
@@ -36,7 +34,7 @@ import numpy as np
 
 from baselines.sb3_args import check_sb3_kwargs, check_sb3_with_env
 from descent_env.errors import check_number
-from descent_env.files import write_atomic
+from descent_env.files import csv_text, write_atomic
 
 NETS = {"small": [64, 64], "medium": [128, 128], "big": [256, 256]}
 #: random draws of the search the fixed arguments are checked with before a study begins
@@ -333,15 +331,14 @@ def write_results(study, algo: str, road: str, out: Path) -> dict[str, Any]:
 
     states = optuna.trial.TrialState
     done = [t for t in study.trials if t.state == states.COMPLETE]
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(["trial", "state", "value", "seed_bests", "wall_s", "sb3", "params"])
-    for t in study.trials:
-        bests = t.user_attrs.get("seed_bests")
-        w.writerow([t.number, t.state.name, t.value, "" if bests is None else json.dumps(bests),
-                    t.user_attrs.get("wall_s"), json.dumps(t.user_attrs.get("sb3")),
-                    json.dumps(t.params)])  # fmt: skip
-    write_atomic(out / "trials.csv", buf.getvalue())
+    rows = [[t.number, t.state.name, t.value,
+             None if (bests := t.user_attrs.get("seed_bests")) is None else json.dumps(bests),
+             t.user_attrs.get("wall_s"), json.dumps(t.user_attrs.get("sb3")), json.dumps(t.params)]
+            for t in study.trials]  # fmt: skip
+    write_atomic(
+        out / "trials.csv",
+        csv_text(["trial", "state", "value", "seed_bests", "wall_s", "sb3", "params"], rows),
+    )
     result: dict[str, Any] = {
         "algo": algo,
         "road": road,

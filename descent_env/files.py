@@ -10,7 +10,7 @@ import io
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 #: where Linux states the process's umask
@@ -72,6 +72,16 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
         else:
             tmp.write_bytes(data)
     return Path(path)
+
+
+def csv_text(header: list[str], rows: Iterable[list]) -> str:
+    """``header`` and ``rows`` (lists of cells, None written empty) as CSV text, csv's own
+    line ends."""
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(header)
+    w.writerows(rows)
+    return buf.getvalue()
 
 
 def write_csv(path: str | Path, rows: list[dict], fieldnames: list[str] | None = None) -> Path:

@@ -13,10 +13,8 @@ not finish), averaged. Tasks run in parallel in local processes or on Ray.
 
 from __future__ import annotations
 
-import csv
 import importlib
 import importlib.util
-import io
 import json
 import math
 import sys
@@ -32,7 +30,7 @@ import numpy as np
 from descent_env.bench.optima import checked_optimum, stored_optima
 from descent_env.bench.suite import DEFAULT_SUITE, TEST, Task, tasks
 from descent_env.env.scalar import DescentEnv
-from descent_env.files import write_atomic
+from descent_env.files import csv_text, write_atomic
 
 POLICY_GROUP = "descent.policies"
 
@@ -266,12 +264,7 @@ def markdown(result: dict[str, Any]) -> str:
 
 
 def table_csv(result: dict[str, Any]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(COLUMNS)
-    for r in result["tasks"]:
-        w.writerow(["" if r[c] is None else r[c] for c in COLUMNS])
-    return buf.getvalue()
+    return csv_text(COLUMNS, [[r[c] for c in COLUMNS] for r in result["tasks"]])
 
 
 def write_report(result: dict[str, Any], folder: str | Path) -> list[Path]:

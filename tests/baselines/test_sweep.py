@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from baselines.executor import LocalExecutor
-from baselines.sweep import load_sweep, run_sweep
+from baselines.sweep import load_sweep, markdown, run_sweep, summarise
 from baselines.train import load_agent, train
 from descent_env.bench.suite import task, tasks
 
@@ -163,6 +163,27 @@ def test_a_sweep_scores_each_run_as_riding_its_model_by_hand_does(tiny_sweep) ->
     assert json.loads((out / "sweep.json").read_text())["rows"] == result["rows"]
     assert len((out / "runs.csv").read_text().splitlines()) == 3
     assert "| ppo | ppo | procedural | 512 | 2 |" in (out / "summary.md").read_text()
+
+
+def test_the_summary_gives_each_tasks_median_gap_and_the_fastest_and_slowest_seeds(tmp_path) -> None:
+    sweep = load_sweep(_file(tmp_path, TINY.replace("seeds = [0, 1]", "seeds = [0, 1, 2]")))
+
+    def run(seed: int, redebus_gap: float | None, mu80_gap: float | None) -> dict:
+        def cell(name: str, gap: float | None) -> dict:
+            return {"task": name, "score": 0.0 if gap is None else 1 / (1 + gap / 100),
+                    "gap_pct": gap, "finish_rate": float(gap is not None)}  # fmt: skip
+
+        cells = [cell("redebus", redebus_gap), cell("redebus-mu80", mu80_gap)]
+        return {"row": "ppo", "training": {"seed": seed}, "tasks": cells, "train_wall_s": 60.0,
+                "finish_rate": float(np.mean([c["finish_rate"] for c in cells]))}  # fmt: skip
+
+    result = summarise(sweep, [run(0, 2.0, None), run(1, 6.5, 3.0), run(2, 4.25, None)])
+    per_task = result["rows"][0]["per_task"]
+    assert per_task["redebus"] == {"finish_rate": 1.0, "gap_pct_median": 4.25,
+                                   "gap_pct_min": 2.0, "gap_pct_max": 6.5}  # fmt: skip
+    table = markdown(result)
+    assert "| ppo | 100%, +4.2 % (+2.0 … +6.5) | 33%, +3.0 % |" in table  # one finished: no range
+    assert "fastest … slowest" in table
 
 
 def test_a_sweep_again_reuses_its_runs_rescores_them_and_refuses_other_settings(

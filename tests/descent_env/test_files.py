@@ -117,3 +117,18 @@ def test_rows_written_as_csv_read_back_as_written(tmp_path) -> None:
         assert list(csv.DictReader(f)) == [{"note": r["note"], "run": str(r["run"])} for r in rows]
     assert path.read_bytes().startswith(b"note,run\r\n")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["runs.csv"]
+
+
+def test_list_rows_as_csv_text_read_back_as_written_none_empty() -> None:
+    import csv
+    import io
+
+    from descent_env.files import csv_text
+
+    rows = [[1, 'a "quoted", comma', None], [2, "two\nlines", 0.5]]
+    text = csv_text(["run", "note", "score"], rows)
+    assert list(csv.reader(io.StringIO(text, newline=""))) == [
+        ["run", "note", "score"],
+        ["1", 'a "quoted", comma', ""],
+        ["2", "two\nlines", "0.5"],
+    ]
