@@ -331,10 +331,12 @@ def write_results(study, algo: str, road: str, out: Path) -> dict[str, Any]:
 
     states = optuna.trial.TrialState
     done = [t for t in study.trials if t.state == states.COMPLETE]
-    rows = [[t.number, t.state.name, t.value,
-             None if (bests := t.user_attrs.get("seed_bests")) is None else json.dumps(bests),
-             t.user_attrs.get("wall_s"), json.dumps(t.user_attrs.get("sb3")), json.dumps(t.params)]
-            for t in study.trials]  # fmt: skip
+    rows = []
+    for t in study.trials:
+        bests = t.user_attrs.get("seed_bests")
+        rows.append([t.number, t.state.name, t.value, None if bests is None else json.dumps(bests),
+                     t.user_attrs.get("wall_s"), json.dumps(t.user_attrs.get("sb3")),
+                     json.dumps(t.params)])  # fmt: skip
     write_atomic(
         out / "trials.csv",
         csv_text(["trial", "state", "value", "seed_bests", "wall_s", "sb3", "params"], rows),

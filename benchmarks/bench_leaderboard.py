@@ -40,7 +40,7 @@ def table(results: list[dict]) -> str:
             if row["finish_rate"] < 1:
                 cells.append(f"✗ {row['finish_rate']:.0%}")
             else:
-                cells.append("—" if row["gap_pct"] is None else f"+{row['gap_pct']:.1f} %")
+                cells.append("—" if row["gap_pct"] is None else f"{row['gap_pct']:+.1f} %")
         score = "—" if r["mean_score"] is None else f"{r['mean_score']:.3f}"
         lines.append(f"| {r['policy']} | {score} | {r['finish_rate']:.0%} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -58,7 +58,7 @@ def sweep_table(result: dict) -> str:
             k = round(t["finish_rate"] * r["seeds"])
             cells.append(
                 f"{k}/{r['seeds']}"
-                + ("" if t["gap_pct_median"] is None else f", +{t['gap_pct_median']:.1f} %")
+                + ("" if t["gap_pct_median"] is None else f", {t['gap_pct_median']:+.1f} %")
             )
         label = (f"{r['row']} ({r['algo']}, {r['timesteps'] / 1e6:g} M steps, {r['seeds']} seeds; "
                  f"IQM {r['iqm']:.3f} [{r['iqm_lo']:.3f}, {r['iqm_hi']:.3f}])")  # fmt: skip

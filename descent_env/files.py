@@ -10,8 +10,9 @@ import io
 import os
 import shutil
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 #: where Linux states the process's umask
 _STATUS = Path("/proc/self/status")
@@ -74,7 +75,7 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
     return Path(path)
 
 
-def csv_text(header: list[str], rows: Iterable[list]) -> str:
+def csv_text(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
     """``header`` and ``rows`` (lists of cells, None written empty) as CSV text, csv's own
     line ends."""
     buf = io.StringIO()

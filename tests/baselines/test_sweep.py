@@ -177,12 +177,13 @@ def test_the_summary_gives_each_tasks_median_gap_and_the_fastest_and_slowest_see
         return {"row": "ppo", "training": {"seed": seed}, "tasks": cells, "train_wall_s": 60.0,
                 "finish_rate": float(np.mean([c["finish_rate"] for c in cells]))}  # fmt: skip
 
-    result = summarise(sweep, [run(0, 2.0, None), run(1, 6.5, 3.0), run(2, 4.25, None)])
+    result = summarise(sweep, [run(0, 2.0, None), run(1, 6.5, -0.5), run(2, 4.25, None)])
     per_task = result["rows"][0]["per_task"]
     assert per_task["redebus"] == {"finish_rate": 1.0, "gap_pct_median": 4.25,
                                    "gap_pct_min": 2.0, "gap_pct_max": 6.5}  # fmt: skip
     table = markdown(result)
-    assert "| ppo | 100%, +4.2 % (+2.0 … +6.5) | 33%, +3.0 % |" in table  # one finished: no range
+    # one seed finished (faster than the optimum: a sign, not "+-"): no range
+    assert "| ppo | 100%, +4.2 % (+2.0 … +6.5) | 33%, -0.5 % |" in table
     assert "fastest … slowest" in table
 
 

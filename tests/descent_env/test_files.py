@@ -127,6 +127,7 @@ def test_list_rows_as_csv_text_read_back_as_written_none_empty() -> None:
 
     rows = [[1, 'a "quoted", comma', None], [2, "two\nlines", 0.5]]
     text = csv_text(["run", "note", "score"], rows)
+    assert text.startswith("run,note,score\r\n")  # csv's own line ends
     assert list(csv.reader(io.StringIO(text, newline=""))) == [
         ["run", "note", "score"],
         ["1", 'a "quoted", comma', ""],
