@@ -76,7 +76,7 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
 
 
 def csv_text(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
-    """``header`` and ``rows`` (lists of cells, None written empty) as CSV text, csv's own
+    """``header`` and ``rows`` (each a sequence of cells, None written empty) as CSV text, csv's own
     line ends."""
     buf = io.StringIO()
     w = csv.writer(buf)

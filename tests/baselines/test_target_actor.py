@@ -86,13 +86,14 @@ def test_the_evaluations_ride_the_target_actor_and_the_best_model_holds_it(runs)
 
 
 def test_select_rides_the_averaged_actor_of_a_run_that_evaluated_it(runs, capsys) -> None:
+    from baselines.executor import LocalExecutor
     from baselines.select import road_task, select_checkpoint
     from descent_env.cli import main
 
     env_kwargs = json.loads((runs[1] / "meta.json").read_text())["env_kwargs"]
     returns = []
     for run, averaged in zip(runs, (False, True), strict=True):
-        selection = select_checkpoint(run, [road_task(run, "redebus")])
+        selection = select_checkpoint(run, [road_task(run, "redebus")], LocalExecutor(1))  # in this process
         returns.append([r["total_return"] for r in selection["models"]])
         assert selection["actor"] == ("averaged" if averaged else "saved")
         assert [p.name for p in run.iterdir() if p.name.startswith(".")] == []  # no copies left
