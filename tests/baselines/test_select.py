@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from baselines.controllers import env_for, make_controller
+from baselines.executor import LocalExecutor
 from baselines.rollout import rollout
 from baselines.select import procedural_task, road_task, run_models, select_checkpoint
 from baselines.train import load_agent, train
@@ -62,3 +63,25 @@ def test_selection_errors_name_what_is_missing(run, tmp_path, capsys) -> None:
     (procedural / "meta.json").write_text(json.dumps(meta))
     assert main(["select", str(procedural)]) == 2
     assert "trained on procedural roads; give --road or --procedural K" in capsys.readouterr().err
+
+
+def test_a_selection_killed_before_its_cleanup_leaves_its_work_to_the_next_one(run) -> None:
+    import os
+    import subprocess
+    import sys
+
+    code = f"""
+import os
+import baselines.select as select
+from baselines.executor import LocalExecutor
+select.replace_folder = lambda new, final: os._exit(9)  # killed after its rides, before its cleanup
+select.select_checkpoint({str(run)!r}, [select.road_task({str(run)!r}, "redebus")], LocalExecutor(1))
+"""
+    assert subprocess.run([sys.executable, "-c", code], timeout=300).returncode == 9
+    (killed,) = [p for p in run.iterdir() if p.name.startswith(".selected.")]
+    assert (killed / "selected" / "model.zip").is_file()
+    live = run / f".selected.{os.getpid()}.in-use"  # a selection under way in a live process
+    live.mkdir()
+    select_checkpoint(run, [road_task(run, "redebus")], LocalExecutor(1))
+    assert sorted(p.name for p in run.iterdir() if p.name.startswith(".")) == [live.name]
+    live.rmdir()
