@@ -20,17 +20,15 @@ included), so the total over tasks ranks finishing first and speed second.
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from baselines.executor import LocalExecutor
 from baselines.target_actor import write_averaged
 from baselines.train import META, env_kwargs_from_json, env_kwargs_to_json, run_meta
-from descent_env.files import replace_folder
+from descent_env.files import replace_folder, work_folder
 
 _TASK_FIELDS = ("env_kwargs", "episodes", "seed", "finish_rate", "mean_time_s", "mean_return")
 HELD_OUT_SEED = 30_000  # seeds of held-out procedural episodes (the training pool uses 0..K-1)
@@ -77,30 +75,6 @@ def procedural_task(run: str | Path, episodes: int, seed: int = HELD_OUT_SEED) -
     return {"env_kwargs": env_kwargs_to_json(kw), "episodes": int(episodes), "seed": int(seed)}
 
 
-#: the prefix of a selection's work folder in its run: ``.selected.<pid>.<random>``
-_WORK = ".selected."
-
-
-def _remove_killed_work(run: Path) -> None:
-    """Delete the work folders that selections killed before their own cleanup (SIGKILL, the
-    out-of-memory killer) left in ``run``: those whose process is gone on this machine. A
-    live one's is left alone, and so is the selection a replacement renamed aside."""
-    for folder in run.glob(f"{_WORK}*"):
-        m = re.fullmatch(re.escape(_WORK) + r"(\d+)\..+", folder.name)
-        if m and folder.is_dir() and not _alive(int(m.group(1))):
-            shutil.rmtree(folder, ignore_errors=True)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)  # signal 0: a check, nothing sent
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # another user's: alive
-        pass
-    return True
-
-
 def select_checkpoint(run: str | Path, tasks: list[dict], executor=None) -> dict:
     """Ride every model of ``run`` on ``tasks``; copy the best (highest total return; the
     later model on a tie) to ``run/selected``. Returns the selection (also written as
@@ -115,9 +89,7 @@ def select_checkpoint(run: str | Path, tasks: list[dict], executor=None) -> dict
     run, models = Path(run), run_models(run)
     sb3 = run_meta(run).get("sb3_kwargs")  # (checked where each model loads)
     averaged = isinstance(sb3, dict) and sb3.get("eval_target_actor") is True
-    _remove_killed_work(run)
-    # the pair replaced whole, never one alone; named after this process (_remove_killed_work)
-    work = Path(tempfile.mkdtemp(prefix=f"{_WORK}{os.getpid()}.", dir=run))
+    work = work_folder(run, ".selected.")  # the pair replaced whole, never one alone
     try:
         ridden = [path for _, path in models]
         if averaged:  # each model's averaged actor in its actor slot, beside a copy of the run's meta

@@ -15,7 +15,6 @@ import copy
 import json
 import math
 import shutil
-import tempfile
 import time
 import warnings
 from dataclasses import dataclass
@@ -34,7 +33,7 @@ from baselines.sb3_args import (
 )
 from baselines.vec_env import SameEpisodes, make_vec_env
 from descent_env.bench.evaluate import POLICY_ENV_FIELDS
-from descent_env.files import replace_folder, write_atomic
+from descent_env.files import replace_folder, work_folder, write_atomic
 from descent_env.physics.params import RiderBike
 
 META = "meta.json"
@@ -192,7 +191,7 @@ def train(
     if final.exists() and not final.is_dir():
         raise FileExistsError(f"{final}: exists and is not a folder")
     final.parent.mkdir(parents=True, exist_ok=True)
-    folder = Path(tempfile.mkdtemp(prefix=f".{final.name}.training-", dir=final.parent))
+    folder = work_folder(final.parent, f".{final.name}.training-")
     vec = None
     try:  # from here on, any exit removes the temporary folder
         vec = make_vec_env(n, seed=seed, **env_kwargs)

@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import glob
 import io
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
@@ -93,6 +95,29 @@ def write_csv(path: str | Path, rows: list[dict], fieldnames: list[str] | None =
     w.writeheader()
     w.writerows(rows)
     return write_atomic(path, buf.getvalue().encode("utf-8"))
+
+
+def work_folder(parent: str | Path, prefix: str) -> Path:
+    """A new temporary folder in ``parent``, ``<prefix><pid>.<random>`` after this process.
+    First deletes the folders of that form that processes now gone on this machine left
+    (killed before their own cleanup: SIGKILL, the out-of-memory killer); a live process's,
+    and any other name, is left alone."""
+    parent = Path(parent)
+    for folder in parent.glob(f"{glob.escape(prefix)}*"):
+        m = re.fullmatch(re.escape(prefix) + r"(\d+)\..+", folder.name)
+        if m and folder.is_dir() and not _alive(int(m.group(1))):
+            shutil.rmtree(folder, ignore_errors=True)
+    return Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}.", dir=parent))
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)  # signal 0: a check, nothing sent
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's: alive
+        pass
+    return True
 
 
 def replace_folder(new: str | Path, final: str | Path) -> Path:

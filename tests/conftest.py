@@ -68,3 +68,14 @@ def local_ray():
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, object_store_memory=100 * 2**20)
     yield ray
     ray.shutdown()
+
+
+@pytest.fixture
+def dead_pid() -> int:
+    """The pid of a process that has ended (a work folder named after it was left by a kill)."""
+    import subprocess
+    import sys
+
+    ended = subprocess.Popen([sys.executable, "-c", ""])
+    ended.wait()
+    return ended.pid

@@ -190,6 +190,15 @@ def test_a_run_refused_while_it_sets_up_leaves_no_temporary_folder(tmp_path) -> 
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_run_removes_the_training_folder_a_killed_run_of_its_name_left(tmp_path, dead_pid) -> None:
+    killed = tmp_path / f".run.training-{dead_pid}.abc"  # SIGKILL: no cleanup ran
+    killed.mkdir()
+    with pytest.raises(ValueError, match="after_eval needs a held-out evaluation"):
+        train("redebus", "ppo", 64, 0, tmp_path / "run", eval_road=None, after_eval=lambda *_: True,
+              n_envs=1, progress_bar=False)  # fmt: skip
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_train_cli_rejects_an_unknown_algorithm(tmp_path, capsys) -> None:
     from descent_env.cli import main
 

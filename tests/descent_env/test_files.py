@@ -133,3 +133,18 @@ def test_list_rows_as_csv_text_read_back_as_written_none_empty() -> None:
         ["1", 'a "quoted", comma', ""],
         ["2", "two\nlines", "0.5"],
     ]
+
+
+def test_a_work_folder_removes_those_that_ended_processes_left_and_no_other(tmp_path, dead_pid) -> None:
+    from descent_env.files import work_folder
+
+    killed = tmp_path / f".run.training-{dead_pid}.abc"
+    (killed / "checkpoints").mkdir(parents=True)
+    live = tmp_path / f".run.training-{os.getpid()}.def"  # a run under way in a live process
+    other = [tmp_path / f".other.training-{dead_pid}.ghi", tmp_path / ".run.training-old"]
+    for folder in (live, *other):
+        folder.mkdir()
+    new = work_folder(tmp_path, ".run.training-")
+    assert new.parent == tmp_path and new.name.startswith(f".run.training-{os.getpid()}.") and new.is_dir()
+    assert not killed.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in (new, live, *other))
