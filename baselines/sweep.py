@@ -431,6 +431,15 @@ def check_folders(sweep: Sweep, out: Path) -> None:
             )
 
 
+def cpu_threads() -> int:
+    """The threads this process computes on: ``OMP_NUM_THREADS`` where it is set to a whole
+    number (as torch's own default), else the cores. Two test workers on two cores set it
+    to 1: a sweep in one of them that took both cores' threads slowed a training beside it
+    24-fold (torch's OpenMP threads, four on two cores, wait by spinning)."""
+    omp = os.environ.get("OMP_NUM_THREADS", "").strip()
+    return int(omp) if omp.isdigit() and int(omp) > 0 else os.cpu_count() or 1
+
+
 def run_sweep(sweep: Sweep, out: str | Path, executor=None, threads: int | None = None) -> dict[str, Any]:
     """Every run of ``sweep`` through ``executor`` (default: local processes, one per core),
     then the table; returns what ``OUT/sweep.json`` holds."""
@@ -440,7 +449,7 @@ def run_sweep(sweep: Sweep, out: str | Path, executor=None, threads: int | None 
     check_folders(sweep, out)
     executor = executor or LocalExecutor(min(os.cpu_count() or 1, len(sweep.rows) * len(sweep.seeds)))
     processes = getattr(executor, "processes", None)  # (a Ray task gets one CPU)
-    threads = threads or (max(1, (os.cpu_count() or 1) // processes) if processes else 1)
+    threads = threads or (max(1, cpu_threads() // processes) if processes else 1)
     out.mkdir(parents=True, exist_ok=True)
     records = executor.map(sweep_job, sweep.jobs(out, threads))
     result = summarise(sweep, records)

@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--threads",
         type=number(1, 256, integer=True),
-        help="torch threads per run (default: cores / processes)",
+        help="torch threads per run (default: OMP_NUM_THREADS, else the cores, / processes)",
     )
     s.add_argument(
         "--rows",

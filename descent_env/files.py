@@ -16,6 +16,8 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import filelock
+
 #: where Linux states the process's umask
 _STATUS = Path("/proc/self/status")
 
@@ -108,6 +110,24 @@ def work_folder(parent: str | Path, prefix: str) -> Path:
         if m and folder.is_dir() and not _alive(int(m.group(1))):
             shutil.rmtree(folder, ignore_errors=True)
     return Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}.", dir=parent))
+
+
+@contextlib.contextmanager
+def one_at_a_time(path: str | Path) -> Iterator[None]:
+    """Hold the lock file ``<path>.lock`` (``filelock``: an OS lock, released when its
+    process ends, even killed): one process at a time makes ``path``, the others wait and
+    then find it made. Where the lock cannot be made (a read-only folder), none is held."""
+    lock: filelock.FileLock | None = filelock.FileLock(f"{path}.lock")
+    try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        lock.acquire()
+    except OSError:
+        lock = None
+    try:
+        yield
+    finally:
+        if lock is not None:
+            lock.release()
 
 
 def _alive(pid: int) -> bool:

@@ -26,6 +26,12 @@ _MADE: list[str] = []
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    # a worker of several (pytest-xdist, pyproject's addopts) computes on one thread: two
+    # workers of torch's, OpenMP's and OpenBLAS's two threads each on two cores spent half
+    # their time in the kernel (measured: 50 % system time), and the CLI runs inherit it
+    if int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")) > 1:
+        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(var, "1")
     # g-g databases built by the tests go to a fresh cache, not the user's (removed at the
     # end); the compiled kernels, keyed by their sources' hash, may stay in the user's
     from descent_env.paths import cache_root
@@ -52,11 +58,20 @@ def envelopes():
     return {b: Envelope.for_rider(RiderBike(braking=b)) for b in BRAKING_STRATEGIES}
 
 
+@pytest.hookimpl(tryfirst=True)  # before xdist reads the groups
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """The tests that start a local Ray run last: a Ray driver keeps about ten native
     threads after ``ray.shutdown()``, and the envelope build forks its pool from the test
-    process; a fork after them hung a child on a lock one of them held (seen here, 0.6.0)."""
+    process; a fork after them hung a child on a lock one of them held (seen here, 0.6.0).
+
+    The suite runs on two pytest-xdist workers (pyproject's addopts): each test module is
+    one work unit, so its module fixtures (trained runs) are made once and the docs' blocks
+    run in document order; the Ray tests are one unit, the last, so one Ray runs at a time
+    and nothing forks after it in its worker."""
     items.sort(key=lambda item: item.get_closest_marker("ray") is not None)
+    for item in items:
+        group = "ray" if item.get_closest_marker("ray") else item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group(group))
 
 
 @pytest.fixture

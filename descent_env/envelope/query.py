@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from descent_env.files import atomic_path
+from descent_env.files import atomic_path, one_at_a_time
 from descent_env.physics import kernels
 from descent_env.physics.loads import Loads
 from descent_env.physics.params import RiderBike
@@ -131,7 +131,7 @@ class Envelope:
     ) -> Envelope:
         """The envelope of ``rider``: from the cache (by parameter hash) or built now
         (6-15 s on 2 cores for the default grid of μ and directions)."""
-        from descent_env.envelope.build import N_DIRECTIONS, build_table, cache_dir, mu_grid_for, table_key
+        from descent_env.envelope.build import N_DIRECTIONS, cache_dir, mu_grid_for, table_key
 
         mu_grid = mu_grid_for(rider) if mu_grid is None else tuple(mu_grid)
         n_directions = n_directions or N_DIRECTIONS
@@ -140,25 +140,15 @@ class Envelope:
                 f"RiderBike.mu: {rider.mu} lies outside the table's μ range [{mu_grid[0]}, {mu_grid[-1]}]"
             )
         path = cache_dir() / f"gg_{table_key(rider, mu_grid, n_directions)}.npz"
-        if not rebuild and path.is_file():
-            try:
-                return _cached(path, rider, _stamp(path))
-            except EnvelopeFileError as e:  # truncated, corrupt or tampered: the cache is ours to rebuild
-                warnings.warn(f"{e}; rebuilding it", stacklevel=2)
-        if verbose:
-            print(f"building the g-g database ({len(mu_grid)} μ x {n_directions} directions) ...", flush=True)
-        table = build_table(rider, mu_grid, n_directions)
-        _cached.cache_clear()
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with atomic_path(path) as tmp:
-                np.savez_compressed(tmp, **table)
-        except OSError as e:  # a read-only or full cache: use the table without keeping it
-            warnings.warn(
-                f"{path}: cannot cache the g-g table ({e.strerror or e}); using it unsaved", stacklevel=2
-            )
-            return Envelope.from_table(rider, table, str(path))
-        return _cached(path, rider, _stamp(path))
+        # one process builds a table at a time (a sweep's runs, or the test workers, start
+        # together on a fresh cache): the others wait for it and read it
+        with one_at_a_time(path):
+            if not rebuild and path.is_file():
+                try:
+                    return _cached(path, rider, _stamp(path))
+                except EnvelopeFileError as e:  # truncated, corrupt or tampered: the cache is ours to rebuild
+                    warnings.warn(f"{e}; rebuilding it", stacklevel=2)
+            return _build(rider, mu_grid, n_directions, path, verbose)
 
     def with_rider(self, rider: RiderBike) -> Envelope:
         """The same table for a rider of the same shape (mass, C_dA, power, μ may differ)."""
@@ -530,6 +520,28 @@ def _spline_cell(beta: Any, dbeta: float, n: int, xp: ModuleType):
 def _horner(c: Any, t: Any, stacked: bool = True) -> Any:
     c0, c1, c2, c3 = (c[..., k] for k in range(4)) if stacked else c
     return c0 + t * (c1 + t * (c2 + t * c3))
+
+
+def _build(
+    rider: RiderBike, mu_grid: tuple[float, ...], n_directions: int, path: Path, verbose: bool
+) -> Envelope:
+    """Build the table, cache it at ``path`` and load it (kept in memory where it cannot be cached)."""
+    from descent_env.envelope.build import build_table
+
+    if verbose:
+        print(f"building the g-g database ({len(mu_grid)} μ x {n_directions} directions) ...", flush=True)
+    table = build_table(rider, mu_grid, n_directions)
+    _cached.cache_clear()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(path) as tmp:
+            np.savez_compressed(tmp, **table)
+    except OSError as e:  # a read-only or full cache: use the table without keeping it
+        warnings.warn(
+            f"{path}: cannot cache the g-g table ({e.strerror or e}); using it unsaved", stacklevel=3
+        )
+        return Envelope.from_table(rider, table, str(path))
+    return _cached(path, rider, _stamp(path))
 
 
 def _stamp(path: Path) -> tuple[int, int]:

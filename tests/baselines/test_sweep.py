@@ -658,3 +658,17 @@ def test_a_search_stopped_in_a_trial_marks_it_failed_not_running(tmp_path, monke
     assert [t.state.name for t in study.trials] == ["FAIL"]
     rows = (tmp_path / "trials.csv").read_text().splitlines()
     assert len(rows) == 2 and rows[1].startswith("0,FAIL,")
+
+
+@pytest.mark.parametrize(("omp", "expected"), [("3", 3), ("1", 1), (None, "cores"), ("", "cores"),
+                                               ("0", "cores"), ("4,2", "cores"), ("x", "cores")])  # fmt: skip
+def test_a_sweeps_threads_are_omp_num_threads_where_it_is_a_number_else_the_cores(monkeypatch, omp, expected):
+    import os
+
+    from baselines.sweep import cpu_threads
+
+    if omp is None:
+        monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    else:
+        monkeypatch.setenv("OMP_NUM_THREADS", omp)
+    assert cpu_threads() == (os.cpu_count() if expected == "cores" else expected)

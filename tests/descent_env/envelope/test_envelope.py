@@ -247,3 +247,41 @@ def test_table_is_built_without_fork_beside_a_running_ray(monkeypatch) -> None:
     table = gt.build_table(RiderBike(), mu_grid=(0.75,), n_directions=2 * gt._CHUNK, processes=2)
     assert table["rho_tau"].shape == (1, 2 * gt._CHUNK)
     assert np.isfinite(table["rho_tau"]).all()
+
+
+_BUILD_AT_ONCE = """
+import pathlib, sys, time
+from descent_env.envelope.query import Envelope
+from descent_env.physics.params import RiderBike
+pathlib.Path(sys.argv[2]).touch()
+while not pathlib.Path(sys.argv[1]).exists():
+    time.sleep(0.002)
+table = Envelope.for_rider(RiderBike(mu=0.75), mu_grid=(0.6, 0.75, 1.0), n_directions=36, verbose=True)
+print("table", table.rho_tau.tobytes().hex())
+"""
+
+
+def test_processes_that_ask_for_one_missing_table_at_once_build_it_once(tmp_path) -> None:
+    """Two processes released together on an empty cache (a sweep's runs, the test workers):
+    one builds the table, the other waits for it and reads it, and both get the same table."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    env = {**os.environ, "DESCENT_CACHE": str(tmp_path / "cache")}
+    go = tmp_path / "go"
+    argv = [sys.executable, "-c", _BUILD_AT_ONCE, str(go)]
+    pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
+    procs = [subprocess.Popen([*argv, str(tmp_path / f"ready{i}")], env=env, **pipes) for i in range(2)]
+    while not all((tmp_path / f"ready{i}").exists() for i in range(2)):
+        assert all(p.poll() is None for p in procs), [p.communicate() for p in procs]
+        time.sleep(0.01)
+    go.touch()
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    assert sum(out.count("building the g-g database") for out, _ in outs) == 1, outs
+    assert len({out.split("table ")[-1] for out, _ in outs}) == 1  # the built one and the one read
+    tables = list((tmp_path / "cache" / "gg").glob("gg_*.npz"))
+    assert len(tables) == 1
+    assert not [p for p in tables[0].parent.iterdir() if ".tmp" in p.name]
