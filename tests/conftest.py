@@ -26,9 +26,11 @@ _MADE: list[str] = []
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    # a worker of several (pytest-xdist, pyproject's addopts) computes on one thread: two
-    # workers of torch's, OpenMP's and OpenBLAS's two threads each on two cores spent half
-    # their time in the kernel (measured: 50 % system time), and the CLI runs inherit it
+    # a worker of several (pytest-xdist, pyproject's addopts) computes on one thread, and so
+    # do the CLI runs and a sweep's runs it starts (baselines.sweep.cpu_threads): torch's
+    # OpenMP threads wait by spinning, and four of them on two cores ran a tiny SAC training
+    # 24 times slower (measured: 80 s for 5 s); the first try without it spent half its time
+    # in the kernel
     if int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")) > 1:
         for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ.setdefault(var, "1")
