@@ -432,12 +432,13 @@ def check_folders(sweep: Sweep, out: Path) -> None:
 
 
 def cpu_threads() -> int:
-    """The threads this process computes on: ``OMP_NUM_THREADS`` where it is set to a whole
-    number (as torch's own default), else the cores. Two test workers on two cores set it
-    to 1: a sweep in one of them that took both cores' threads slowed a training beside it
-    24-fold (torch's OpenMP threads, four on two cores, wait by spinning)."""
-    omp = os.environ.get("OMP_NUM_THREADS", "").strip()
-    return int(omp) if omp.isdigit() and int(omp) > 0 else os.cpu_count() or 1
+    """The threads this process computes on: ``OMP_NUM_THREADS`` where it starts with a
+    positive whole number (its first level: "4,2" is 4), as torch's own default, else the
+    cores. Two test workers on two cores set it to 1: a sweep in one of them that took both
+    cores' threads slowed a training beside it 24-fold (torch's OpenMP threads, four on two
+    cores, wait by spinning)."""
+    first = os.environ.get("OMP_NUM_THREADS", "").split(",")[0].strip()
+    return int(first) if first.isascii() and first.isdecimal() and int(first) > 0 else os.cpu_count() or 1
 
 
 def run_sweep(sweep: Sweep, out: str | Path, executor=None, threads: int | None = None) -> dict[str, Any]:

@@ -12,6 +12,7 @@ import os
 import re
 import shutil
 import tempfile
+import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -113,15 +114,20 @@ def work_folder(parent: str | Path, prefix: str) -> Path:
 
 
 @contextlib.contextmanager
-def one_at_a_time(path: str | Path) -> Iterator[None]:
+def one_at_a_time(path: str | Path, wait_s: float = 900.0) -> Iterator[None]:
     """Hold the lock file ``<path>.lock`` (``filelock``: an OS lock, released when its
-    process ends, even killed): one process at a time makes ``path``, the others wait and
-    then find it made. Where the lock cannot be made (a read-only folder), none is held."""
+    process ends, even killed; the empty file stays): one process at a time makes ``path``,
+    the others wait and then find it made. Where no lock can be made (a read-only folder, a
+    file system without locks) none is held; after ``wait_s`` of waiting (a stale lock of a
+    file system without OS locks) it goes on without, saying so."""
     lock: filelock.FileLock | None = filelock.FileLock(f"{path}.lock")
     try:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        lock.acquire()
-    except OSError:
+        lock.acquire(timeout=wait_s)
+    except filelock.Timeout:
+        warnings.warn(f"{path}.lock: still held after {wait_s:g} s; going on without it", stacklevel=3)
+        lock = None
+    except (OSError, NotImplementedError):
         lock = None
     try:
         yield

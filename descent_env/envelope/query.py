@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import stat
 import warnings
 import zipfile
 from dataclasses import dataclass
@@ -140,14 +141,15 @@ class Envelope:
                 f"RiderBike.mu: {rider.mu} lies outside the table's μ range [{mu_grid[0]}, {mu_grid[-1]}]"
             )
         path = cache_dir() / f"gg_{table_key(rider, mu_grid, n_directions)}.npz"
+        seen = None if rebuild else _stamp(path)
+        if seen and (found := _read(path, rider, seen)) is not None:
+            return found
         # one process builds a table at a time (a sweep's runs, or the test workers, start
         # together on a fresh cache): the others wait for it and read it
         with one_at_a_time(path):
-            if not rebuild and path.is_file():
-                try:
-                    return _cached(path, rider, _stamp(path))
-                except EnvelopeFileError as e:  # truncated, corrupt or tampered: the cache is ours to rebuild
-                    warnings.warn(f"{e}; rebuilding it", stacklevel=2)
+            now = None if rebuild else _stamp(path)
+            if now and now != seen and (found := _read(path, rider, now)) is not None:  # made while we waited
+                return found
             return _build(rider, mu_grid, n_directions, path, verbose)
 
     def with_rider(self, rider: RiderBike) -> Envelope:
@@ -544,9 +546,22 @@ def _build(
     return _cached(path, rider, _stamp(path))
 
 
-def _stamp(path: Path) -> tuple[int, int]:
-    st = path.stat()
-    return st.st_mtime_ns, st.st_size
+def _stamp(path: Path) -> tuple[int, int] | None:
+    """The file's (mtime, size), None where there is no file (or it cannot be reached)."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return (st.st_mtime_ns, st.st_size) if stat.S_ISREG(st.st_mode) else None
+
+
+def _read(path: Path, rider: RiderBike, stamp: tuple[int, int]) -> Envelope | None:
+    """The cached table, None (saying so) where it is damaged: the cache is ours to rebuild."""
+    try:
+        return _cached(path, rider, stamp)
+    except EnvelopeFileError as e:  # truncated, corrupt or tampered
+        warnings.warn(f"{e}; rebuilding it", stacklevel=3)
+        return None
 
 
 @lru_cache(maxsize=8)

@@ -660,8 +660,9 @@ def test_a_search_stopped_in_a_trial_marks_it_failed_not_running(tmp_path, monke
     assert len(rows) == 2 and rows[1].startswith("0,FAIL,")
 
 
-@pytest.mark.parametrize(("omp", "expected"), [("3", 3), ("1", 1), (None, "cores"), ("", "cores"),
-                                               ("0", "cores"), ("4,2", "cores"), ("x", "cores")])  # fmt: skip
+@pytest.mark.parametrize(("omp", "expected"), [("3", 3), ("1", 1), ("4,2", 4), (" 2 ", 2), (None, "cores"),
+                                               ("", "cores"), ("0", "cores"), ("x", "cores"), ("²", "cores"),
+                                               ("-1", "cores")])  # fmt: skip
 def test_a_sweeps_threads_are_omp_num_threads_where_it_is_a_number_else_the_cores(monkeypatch, omp, expected):
     import os
 
@@ -672,3 +673,25 @@ def test_a_sweeps_threads_are_omp_num_threads_where_it_is_a_number_else_the_core
     else:
         monkeypatch.setenv("OMP_NUM_THREADS", omp)
     assert cpu_threads() == (os.cpu_count() if expected == "cores" else expected)
+
+
+@pytest.mark.parametrize(("omp", "processes", "threads"), [("1", 1, 1), ("4", 2, 2), ("4", 8, 1)])
+def test_a_sweeps_runs_share_omp_num_threads_among_its_processes(
+    monkeypatch, tmp_path, omp, processes, threads
+):
+    from baselines.sweep import load_sweep, run_sweep
+
+    class Gathered(Exception):
+        pass
+
+    class Executor:  # takes the jobs and stops the sweep before any training
+        def __init__(self) -> None:
+            self.processes = processes
+
+        def map(self, fn, jobs):
+            raise Gathered(jobs)
+
+    monkeypatch.setenv("OMP_NUM_THREADS", omp)
+    with pytest.raises(Gathered) as gathered:
+        run_sweep(load_sweep(_file(tmp_path, TINY)), tmp_path / "out", Executor())
+    assert {job["threads"] for job in gathered.value.args[0]} == {threads}

@@ -148,3 +148,34 @@ def test_a_work_folder_removes_those_that_ended_processes_left_and_no_other(tmp_
     assert new.parent == tmp_path and new.name.startswith(f".run.training-{os.getpid()}.") and new.is_dir()
     assert not killed.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in (new, live, *other))
+
+
+def test_a_lock_held_elsewhere_is_waited_for_said_so_after_the_wait_and_freed_by_a_kill(tmp_path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import warnings
+
+    from descent_env.files import one_at_a_time
+
+    path = tmp_path / "table.npz"
+    hold = f"import filelock, time\nlock = filelock.FileLock({f'{path}.lock'!r})\nlock.acquire()\n"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", hold + "print('held', flush=True)\ntime.sleep(120)"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline() == "held\n"
+        with pytest.warns(
+            UserWarning, match=r"table\.npz\.lock: still held after 0\.3 s; going on without it"
+        ):
+            with one_at_a_time(path, wait_s=0.3):
+                pass
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the killed holder's lock is free: no wait, no warning
+        with one_at_a_time(path, wait_s=5.0):
+            assert (tmp_path / "table.npz.lock").exists()
