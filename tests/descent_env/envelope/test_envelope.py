@@ -249,14 +249,14 @@ def test_table_is_built_without_fork_beside_a_running_ray(monkeypatch) -> None:
     assert np.isfinite(table["rho_tau"]).all()
 
 
-_BUILD_AT_ONCE = """
+_BUILD_AT_ONCE = f"""
 import pathlib, sys, time
 from descent_env.envelope.query import Envelope
 from descent_env.physics.params import RiderBike
 pathlib.Path(sys.argv[2]).touch()
 while not pathlib.Path(sys.argv[1]).exists():
     time.sleep(0.002)
-table = Envelope.for_rider(RiderBike(mu=0.75), mu_grid=(0.6, 0.75, 1.0), n_directions=36, verbose=True)
+table = Envelope.for_rider(RiderBike(mu=0.75), verbose=True, **{SMALL!r})
 print("table", table.rho_tau.tobytes().hex())
 """
 
