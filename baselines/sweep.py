@@ -26,7 +26,12 @@ The file::
     env = { procedural_pool = 512, random_start = true }   # EnvConfig fields
     sb3 = { learning_rate = "lin_3e-4" }                    # SB3 arguments
 
-A row may also set ``eval_road``, ``eval_steps``, ``eval_episodes`` and ``model``. ``model =
+A row may also set ``eval_road``, ``eval_steps``, ``eval_episodes``, ``model`` and
+``restarts``. ``restarts = K`` (with ``model = "best"``) trains K runs for each seed, and the
+seed's result is the one whose EvalCallback evaluated best on ``eval_road`` (the evaluation
+that chose its checkpoint; never a scored task's ride): restart 0 is the seed's own run
+(folder ``s<seed>``), restart k its run of the seed :func:`restart_seed` gives (``s<seed>-r<k>``),
+and the row's wall time a seed is the sum of its K runs'. ``model =
 "selected"`` (a row on the procedural task) scores the checkpoint or final model that
 :func:`baselines.select.select_checkpoint` keeps on :data:`SELECT_ROADS` held-out procedural
 roads of the run's training distribution (none of its pool's roads, no test road), after
@@ -45,6 +50,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import os
 import re
 import sys
@@ -70,7 +76,9 @@ SELECT_ROADS = 30
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 _EVAL_KEYS = ("eval_road", "eval_steps", "eval_episodes", "model")
 _SWEEP_KEYS = {"suite", "split", "seeds", "episodes", "tasks", "rows", *_EVAL_KEYS}
-_ROW_KEYS = {"algo", "road", "timesteps", "n_envs", "env", "sb3", *_EVAL_KEYS}
+_ROW_KEYS = {"algo", "road", "timesteps", "n_envs", "env", "sb3", "restarts", *_EVAL_KEYS}
+#: the most runs a row's seed may choose among
+MAX_RESTARTS = 64
 #: EnvConfig fields a row may not set: the task gives the road (procedural or not) and the rider
 _TASK_FIELDS = {"road", "rider", "procedural"}
 
@@ -90,6 +98,7 @@ class Row:
     eval_steps: int = 50_000
     eval_episodes: int = 1
     model: str = "best"
+    restarts: int = 1
 
     def training(self, suite: str, seed: int) -> dict[str, Any]:
         """What one run is trained with (JSON values): a run with the same is reused."""
@@ -119,13 +128,15 @@ class Sweep:
         return dataclasses.replace(self, rows=tuple(r for r in self.rows if r.name in names))
 
     def jobs(self, out: Path, threads: int = 1) -> list[dict[str, Any]]:
-        """One task for the executor per row × seed (plain values)."""
+        """One task for the executor per row × seed × restart (plain values)."""
         release = package_version()
         return [
             {
                 "row": r.name,
-                "folder": str(out / r.name / f"s{s}"),
-                "training": r.training(self.suite, s),
+                "seed": s,
+                "restart": k,
+                "folder": str(out / r.name / (f"s{s}" if k == 0 else f"s{s}-r{k}")),
+                "training": r.training(self.suite, restart_seed(s, k)),
                 "scoring": {
                     "split": self.split,
                     "tasks": list(self.tasks),
@@ -139,7 +150,17 @@ class Sweep:
             }  # fmt: skip
             for r in self.rows
             for s in self.seeds
+            for k in range(r.restarts)
         ]
+
+
+def restart_seed(seed: int, restart: int) -> int:
+    """The training seed of a row seed's restart: the seed itself for restart 0, else a
+    31-bit number of numpy's ``SeedSequence([seed, restart])`` (an independent stream, not
+    another row seed's neighbour)."""
+    if restart == 0:
+        return seed
+    return int(np.random.SeedSequence([seed, restart]).generate_state(1)[0] >> 1)
 
 
 # ---------------------------------------------------------------------- the file
@@ -259,12 +280,20 @@ def _row(name: str, spec: Any, where: str, train_roads: set[str], suite: str) ->
     if model == "selected" and road != "procedural":
         raise ValueError(f"{where}.model: 'selected' chooses on held-out procedural roads of the run's "
                          f"training distribution; the row trains on {road!r}")  # fmt: skip
+    restarts = spec.get("restarts", 1)
+    check_number(f"{where}.restarts", restarts, 1, MAX_RESTARTS, integer=True)
+    if restarts > 1 and model != "best":
+        raise ValueError(f"{where}.restarts: a seed's restarts are chosen on their EvalCallback's best "
+                         f"evaluation, the 'best' model's; the row scores model = {model!r}")  # fmt: skip
+    if restarts > 1 and eval_steps > timesteps:
+        raise ValueError(f"{where}.restarts: a seed's restarts are chosen on their evaluations, and "
+                         f"eval_steps {eval_steps} > timesteps {timesteps} evaluates none")  # fmt: skip
     if model == "final" and sb3.get("eval_target_actor") is True:
         raise ValueError(f"{where}.sb3.eval_target_actor: chooses the best model, and model = 'final' "
                          "scores the final actor: the option would change nothing")  # fmt: skip
     return Row(name, algo, road, int(timesteps), tuple(env.items()), tuple(sb3.items()),
                None if n_envs is None else int(n_envs), eval_road, int(eval_steps), int(eval_episodes),
-               model)  # fmt: skip
+               model, int(restarts))  # fmt: skip
 
 
 def train_env(road: str, env: dict[str, Any]) -> tuple[str, dict[str, Any]]:
@@ -284,6 +313,7 @@ def sweep_job(job: dict[str, Any]) -> dict[str, Any]:
     returned. A run that fails returns its error (the others go on)."""
     folder = Path(job["folder"])
     training, scoring = job["training"], job["scoring"]
+    place = {"seed": job.get("seed", training["seed"]), "restart": job.get("restart", 0)}
     t0 = time.perf_counter()
     try:
         import torch
@@ -294,22 +324,35 @@ def sweep_job(job: dict[str, Any]) -> dict[str, Any]:
             _train(training, folder)
             trained_as = {"trained_as": _digest(_as_trained(training))}
         elif old.get("scoring") == scoring and Path(str(old.get("folder"))).resolve() == folder.resolve():
-            return old
+            return old | place | {"eval_best": eval_best(folder)}
         else:  # rescored (a record of another scoring, or of the folder it was copied from): it was
             # trained as its old record says (a record older than the field: none)
             trained_as = {k: old[k] for k in ("trained_as",) if k in old}
         meta = json.loads((folder / "meta.json").read_text())
-        record = {"row": job["row"], "folder": str(folder), "training": training, **trained_as,
+        record = {"row": job["row"], **place, "folder": str(folder), "training": training, **trained_as,
                   "scoring": scoring, **score_run(folder, training["suite"], scoring),
-                  "train_wall_s": meta.get("train_wall_s"), "steps": meta["timesteps"]}  # fmt: skip
+                  "eval_best": eval_best(folder), "train_wall_s": meta.get("train_wall_s"),
+                  "steps": meta["timesteps"]}  # fmt: skip
     except Exception as e:  # noqa: BLE001 - one failed run is reported, the sweep goes on
-        return {"row": job["row"], "folder": str(folder), "training": training, "scoring": scoring,
+        return {"row": job["row"], **place, "folder": str(folder), "training": training, "scoring": scoring,
                 "error": f"{type(e).__name__}: {e}"}  # fmt: skip
     record["wall_s"] = round(time.perf_counter() - t0, 1)
     write_atomic(folder / RUN_RECORD, json.dumps(record, indent=2))
-    print(f"sweep: {job['row']} seed {training['seed']}: mean score {record['mean_score']:.3f}, "
+    again = f" restart {place['restart']} (seed {training['seed']})" if place["restart"] else ""
+    print(f"sweep: {job['row']} seed {place['seed']}{again}: mean score {record['mean_score']:.3f}, "
           f"finished {record['finish_rate']:.0%}", file=sys.stderr, flush=True)  # fmt: skip
     return record
+
+
+def eval_best(folder: Path) -> float | None:
+    """The best mean return of a run's EvalCallback evaluations (``eval/evaluations.npz``,
+    the one its best model was saved at); None where it evaluated none."""
+    path = folder / "eval" / "evaluations.npz"
+    if not path.is_file():
+        return None
+    with np.load(path, allow_pickle=False) as e:
+        results = np.asarray(e["results"], dtype=float)
+    return float(results.mean(axis=1).max()) if results.size else None
 
 
 def _as_trained(training: dict[str, Any]) -> dict[str, Any]:
@@ -458,22 +501,48 @@ def run_sweep(sweep: Sweep, out: str | Path, executor=None, threads: int | None 
     return result
 
 
+def kept_runs(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Of a row's finished runs, each seed's one: the restart whose EvalCallback evaluated
+    best (the lowest restart of a tie, or where none evaluated), in the seeds' order."""
+    by_seed: dict[int, list[dict[str, Any]]] = {}
+    for r in runs:
+        by_seed.setdefault(_seed_of(r), []).append(r)
+
+    def rank(r: dict[str, Any]) -> tuple[float, int]:
+        best = r.get("eval_best")
+        return (-math.inf if best is None else best, -r.get("restart", 0))
+
+    return [max(seed_runs, key=rank) for seed_runs in by_seed.values()]
+
+
+def _seed_of(record: dict[str, Any]) -> int:
+    """The row seed of a run's record (its training seed in a record of before restarts)."""
+    return record.get("seed", record["training"]["seed"])
+
+
 def summarise(sweep: Sweep, records: list[dict[str, Any]]) -> dict[str, Any]:
     """Per row: IQM and mean score with 95 % stratified bootstrap intervals over its seeds ×
-    tasks, the finish rate, each task's finish rate and its finished seeds' median, smallest
-    and largest gap, steps and wall time."""
+    tasks (each seed's kept restart, :func:`kept_runs`), the finish rate, each task's finish
+    rate and its finished seeds' median, smallest and largest gap, steps and wall time (a
+    seed's: the sum of its restarts')."""
     from baselines.stats import summary
 
-    rows = []
+    rows, kept = [], set()
     for row in sweep.rows:
-        ok = [r for r in records if r["row"] == row.name and "error" not in r]
-        ran = sum(r["row"] == row.name for r in records)
+        mine = [r for r in records if r["row"] == row.name]
+        done = [r for r in mine if "error" not in r]
+        ok = kept_runs(done)
+        kept |= {id(r) for r in ok}
         entry: dict[str, Any] = {"row": row.name, "algo": row.algo, "road": row.road,
-                                 "timesteps": row.timesteps, "seeds": len(ok),
-                                 "failed": ran - len(ok)}  # fmt: skip
+                                 "timesteps": row.timesteps, "restarts": row.restarts, "seeds": len(ok),
+                                 "failed": sum("error" in r for r in mine)}  # fmt: skip
         if ok:
             scores = np.array([[t["score"] for t in r["tasks"]] for r in ok])
-            walls = [r["train_wall_s"] for r in ok if r.get("train_wall_s") is not None]
+            wall_by_seed: dict[int, float] = {}
+            for r in done:
+                if r.get("train_wall_s") is not None:
+                    wall_by_seed[_seed_of(r)] = wall_by_seed.get(_seed_of(r), 0.0) + r["train_wall_s"]
+            walls = list(wall_by_seed.values())
             per_task = {}
             for k, name in enumerate(sweep.tasks):
                 gaps = [r["tasks"][k]["gap_pct"] for r in ok if r["tasks"][k]["gap_pct"] is not None]
@@ -487,23 +556,27 @@ def summarise(sweep: Sweep, records: list[dict[str, Any]]) -> dict[str, Any]:
                 "per_task": per_task,
             }
         rows.append(entry)
+    runs = [r | {"kept": id(r) in kept} for r in records]
     return {"sweep": sweep.source, "suite": sweep.suite, "split": sweep.split, "tasks": list(sweep.tasks),
-            "episodes": sweep.episodes, "rows": rows, "runs": records}  # fmt: skip
+            "episodes": sweep.episodes, "rows": rows, "runs": runs}  # fmt: skip
 
 
 def markdown(result: dict[str, Any]) -> str:
     head = ("| row | algorithm | trained on | steps | seeds | IQM score [95 % CI] | mean score [95 % CI] "
-            "| finished | train wall per run |\n")  # fmt: skip
+            "| finished | train wall per seed |\n")  # fmt: skip
     lines = [head, "|---|---|---|---|---|---|---|---|---|\n"]
     for r in result["rows"]:
         if not r["seeds"]:
             lines.append(f"| {r['row']} | {r['algo']} | {r['road']} | {r['timesteps']:,} "
                          f"| 0 ({r['failed']} failed) | — | — | — | — |\n")  # fmt: skip
             continue
+        restarts = r.get("restarts", 1)
         wall = "—" if r["train_wall_s_median"] is None else f"{r['train_wall_s_median'] / 60:.1f} min"
+        wall += f" ({restarts} runs)" if restarts > 1 and r["train_wall_s_median"] is not None else ""
         failed = f" ({r['failed']} failed)" if r["failed"] else ""
+        best_of = f", each the best of {restarts} runs" if restarts > 1 else ""
         lines.append(
-            f"| {r['row']} | {r['algo']} | {r['road']} | {r['timesteps']:,} | {r['seeds']}{failed} "
+            f"| {r['row']} | {r['algo']} | {r['road']} | {r['timesteps']:,} | {r['seeds']}{best_of}{failed} "
             f"| {r['iqm']:.3f} [{r['iqm_lo']:.3f}, {r['iqm_hi']:.3f}] "
             f"| {r['mean']:.3f} [{r['mean_lo']:.3f}, {r['mean_hi']:.3f}] "
             f"| {r['finish_rate']:.0%} | {wall} |\n"
@@ -524,7 +597,8 @@ def markdown(result: dict[str, Any]) -> str:
     lines.append(
         "\nScores T_opt / T per task (0 for a crash); IQM and mean over seeds × tasks with 95 % "
         "stratified bootstrap intervals; per task: the share of seeds that finished, the median gap of "
-        "those (their fastest … slowest in brackets).\n"
+        "those (their fastest … slowest in brackets). A seed of a row of restarts is its run whose "
+        "evaluations during training were best; its wall time is its runs' sum.\n"
     )
     return "".join(lines)
 
@@ -533,11 +607,12 @@ def runs_csv(result: dict[str, Any]) -> str:
     rows = []
     for r in result["runs"]:
         by = {t["task"]: t["score"] for t in r.get("tasks", [])}
-        rows.append([r["row"], r["training"]["seed"], r["folder"], r.get("steps"), r.get("train_wall_s"),
-                     r.get("mean_score"), r.get("finish_rate"), r.get("error", ""),
+        rows.append([r["row"], _seed_of(r), r.get("restart", 0), r["training"]["seed"],
+                     int(r.get("kept", True)), r["folder"], r.get("steps"), r.get("train_wall_s"),
+                     r.get("eval_best"), r.get("mean_score"), r.get("finish_rate"), r.get("error", ""),
                      *(by.get(n) for n in result["tasks"])])  # fmt: skip
-    return csv_text(["row", "seed", "folder", "steps", "train_wall_s", "mean_score", "finish_rate", "error",
-                     *result["tasks"]], rows)  # fmt: skip
+    return csv_text(["row", "seed", "restart", "run_seed", "kept", "folder", "steps", "train_wall_s",
+                     "eval_best", "mean_score", "finish_rate", "error", *result["tasks"]], rows)  # fmt: skip
 
 
 def write_tables(result: dict[str, Any], out: Path) -> list[Path]:
@@ -549,14 +624,15 @@ def write_tables(result: dict[str, Any], out: Path) -> list[Path]:
 
 
 def plot_curves(result: dict[str, Any], path: Path) -> Path | None:
-    """Per row: the median over seeds of minus the held-out evaluation's return (the
-    EvalCallback's, on the row's eval road) against env steps, the seeds' range shaded."""
+    """Per row: the median over seeds (their kept restarts) of minus the held-out
+    evaluation's return (the EvalCallback's, on the row's eval road) against env steps, the
+    seeds' range shaded."""
     from descent_env.figures import pyplot, save_figure
 
     curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     for r in result["runs"]:
         evals = Path(r["folder"]) / "eval" / "evaluations.npz"
-        if "error" in r or not evals.is_file():
+        if "error" in r or not r.get("kept", True) or not evals.is_file():
             continue
         with np.load(evals, allow_pickle=False) as e:
             curves.setdefault(r["row"], []).append((e["timesteps"], -e["results"].mean(axis=1)))

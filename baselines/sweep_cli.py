@@ -120,13 +120,16 @@ def _sweep(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.dry_run:
         check_folders(sweep, out)
-        for job in sweep.jobs(out):
+        jobs = sweep.jobs(out)
+        for job in jobs:
             tr = job["training"]
+            again = f" (restart {job['restart']} of seed {job['seed']})" if job["restart"] else ""
             print(
-                f"{job['folder']}: {tr['algo']} on {tr['road']}, {tr['timesteps']:,} steps, seed {tr['seed']}"
+                f"{job['folder']}: {tr['algo']} on {tr['road']}, {tr['timesteps']:,} steps, "
+                f"seed {tr['seed']}{again}"
             )
         k = len(sweep.tasks)
-        print(f"{len(sweep.rows) * len(sweep.seeds)} runs, scored on {k} {sweep.split} task{'s' * (k != 1)}")
+        print(f"{len(jobs)} runs, scored on {k} {sweep.split} task{'s' * (k != 1)}")
         return 0
     processes = args.processes
     executor = make_executor(args.ray, processes) if args.ray or processes else None

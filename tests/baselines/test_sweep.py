@@ -91,11 +91,21 @@ def _file(tmp_path: Path, text: str) -> Path:
             TD3_ROW + "sb3 = { normalize_reward = 1 }",
             "rows.td3.sb3.normalize_reward: must be true or false, got 1",
         ),
+        ("[rows.ppo]\nrestarts = 0", "rows.ppo.restarts: must lie in [1, 64], got 0"),
+        ("[rows.ppo]\nrestarts = 2.5", "rows.ppo.restarts: must be an integer, got 2.5"),
+        ("[rows.ppo]\nrestarts = 100", "rows.ppo.restarts: must lie in [1, 64], got 100"),
+        ("[rows.ppo]\nrestarts = nan", "rows.ppo.restarts: must be an integer, got nan"),
+        ('model = "final"\n[rows.ppo]\nrestarts = 2', "rows.ppo.restarts: a seed's restarts are chosen on"),
+        ("eval_steps = 1024\n[rows.ppo]\nrestarts = 2", "eval_steps 1024 > timesteps 512 evaluates none"),
     ],
 )
 def test_a_bad_sweep_file_is_refused_by_field_and_value(tmp_path, change, message) -> None:
     head, _, row = TINY.partition("[rows.ppo]")
-    if change.startswith("[rows"):
+    if not change.startswith("[rows") and "\n[rows.ppo]\n" in change:  # a sweep's field and a row's
+        key, _, line = change.partition("\n[rows.ppo]\n")
+        head = "\n".join(x for x in head.splitlines() if not x.startswith(key.split(" = ")[0] + " "))
+        text = f"{key}\n{head}[rows.ppo]{row}{line}\n"
+    elif change.startswith("[rows"):
         table, _, line = change.partition("\n")
         body = "\n".join(x for x in row.splitlines() if not x.startswith(line.split(" = ")[0] + " "))
         text = head + (f"{table}\n{line}\n{body}" if table == "[rows.ppo]" else f"{table}\n{line}\n")
@@ -695,3 +705,76 @@ def test_a_sweeps_runs_share_omp_num_threads_among_its_processes(
     with pytest.raises(Gathered) as gathered:
         run_sweep(load_sweep(_file(tmp_path, TINY)), tmp_path / "out", Executor())
     assert {job["threads"] for job in gathered.value.args[0]} == {threads}
+
+
+def test_a_row_of_restarts_trains_each_seeds_own_run_and_another_and_keeps_the_better_evaluated(
+    tiny_sweep, tmp_path, capsys
+) -> None:
+    """Restart 0 is the seed's own run (the tiny sweep's, to the score); restart 1 another
+    seed's stream; the kept run is the one whose evaluations (read here from its
+    evaluations.npz) were best, and the wall time is both runs'."""
+    from baselines.sweep import restart_seed
+    from descent_env.cli import main
+
+    _, _, plain = tiny_sweep
+    text = TINY.replace("seeds = [0, 1]", "seeds = [0]") + "restarts = 2\n"
+    path = _file(tmp_path, text)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--dry-run"]) == 0
+    listed = capsys.readouterr().out
+    other = restart_seed(0, 1)
+    assert other not in (0, 1) and restart_seed(1, 1) not in (0, 1, other)
+    assert f"ppo/s0-r1: ppo on procedural, 512 steps, seed {other} (restart 1 of seed 0)" in listed
+    assert "2 runs, scored on 2 test tasks" in listed
+    result = run_sweep(load_sweep(path), tmp_path / "out", LocalExecutor(1))
+    own, again = result["runs"]
+    assert (own["seed"], own["restart"], own["training"]["seed"]) == (0, 0, 0)
+    assert (again["seed"], again["restart"], again["training"]["seed"]) == (0, 1, other)
+    assert own["tasks"] == plain["runs"][0]["tasks"]  # the seed's own run, trained alike
+
+    def best(run: dict) -> float:
+        with np.load(Path(run["folder"]) / "eval" / "evaluations.npz") as e:
+            return float(e["results"].mean(axis=1).max())
+
+    kept = own if best(own) >= best(again) else again
+    assert [r["kept"] for r in result["runs"]] == [r is kept for r in (own, again)]
+    (row,) = result["rows"]
+    assert row["seeds"] == 1 and row["restarts"] == 2 and row["failed"] == 0
+    assert row["mean"] == pytest.approx(np.mean([t["score"] for t in kept["tasks"]]))
+    assert row["train_wall_s_median"] == pytest.approx(own["train_wall_s"] + again["train_wall_s"])
+    table = (tmp_path / "out" / "summary.md").read_text()
+    assert "| ppo | ppo | procedural | 512 | 1, each the best of 2 runs |" in table and "(2 runs) |" in table
+    lines = list(csv.DictReader((tmp_path / "out" / "runs.csv").open()))
+    assert [(x["restart"], x["run_seed"], x["kept"]) for x in lines] == [
+        ("0", "0", str(int(kept is own))),
+        ("1", str(other), str(int(kept is again))),
+    ]
+
+
+def test_each_seed_keeps_its_best_evaluated_restart_the_first_of_a_tie_and_none_that_failed(tmp_path):
+    sweep = load_sweep(
+        _file(tmp_path, TINY.replace("seeds = [0, 1]", "seeds = [0, 1, 2, 3]") + "restarts = 2\n")
+    )
+
+    def run(seed: int, restart: int, evaluated: float | None, score: float | None) -> dict:
+        base = {"row": "ppo", "seed": seed, "restart": restart, "training": {"seed": 100 * seed + restart}}
+        if score is None:
+            return base | {"error": "RuntimeError: diverged"}
+        cells = [{"task": n, "score": score, "gap_pct": 100 / score - 100, "finish_rate": 1.0}
+                 for n in ("redebus", "redebus-mu80")]  # fmt: skip
+        return base | {
+            "tasks": cells,
+            "eval_best": evaluated,
+            "train_wall_s": 60.0 + restart,
+            "finish_rate": 1.0,
+        }
+
+    records = [run(0, 0, -120.0, 0.80), run(0, 1, -110.0, 0.90),  # the second evaluated better
+               run(1, 0, None, 0.95), run(1, 1, -130.0, 0.70),  # none evaluated: ranked last
+               run(2, 0, -100.0, 0.85), run(2, 1, -100.0, 0.99),  # a tie: the seed's own run
+               run(3, 0, -90.0, None), run(3, 1, -140.0, 0.60)]  # its own run failed  # fmt: skip
+    result = summarise(sweep, records)
+    assert [r["kept"] for r in result["runs"]] == [False, True, False, True, True, False, False, True]
+    (row,) = result["rows"]
+    assert row["seeds"] == 4 and row["failed"] == 1
+    assert row["mean"] == pytest.approx(np.mean([0.90, 0.70, 0.85, 0.60]))
+    assert row["train_wall_s_median"] == pytest.approx(121.0)  # 121, 121, 121 and 61 s a seed
