@@ -31,7 +31,7 @@ A row may also set ``eval_road``, ``eval_steps``, ``eval_episodes``, ``model`` a
 seed's result is the one whose EvalCallback evaluated best on ``eval_road`` (the evaluation
 that chose its checkpoint; never a scored task's ride): restart 0 is the seed's own run
 (folder ``s<seed>``), restart k its run of the seed :func:`restart_seed` gives (``s<seed>-r<k>``),
-and the row's wall time a seed is the sum of its K runs'. ``model =
+and a seed's wall time is the sum of its K runs'. ``model =
 "selected"`` (a row on the procedural task) scores the checkpoint or final model that
 :func:`baselines.select.select_checkpoint` keeps on :data:`SELECT_ROADS` held-out procedural
 roads of the run's training distribution (none of its pool's roads, no test road), after
@@ -313,7 +313,7 @@ def sweep_job(job: dict[str, Any]) -> dict[str, Any]:
     returned. A run that fails returns its error (the others go on)."""
     folder = Path(job["folder"])
     training, scoring = job["training"], job["scoring"]
-    place = {"seed": job.get("seed", training["seed"]), "restart": job.get("restart", 0)}
+    place = {"seed": job["seed"], "restart": job["restart"]}
     t0 = time.perf_counter()
     try:
         import torch
@@ -352,7 +352,9 @@ def eval_best(folder: Path) -> float | None:
         return None
     with np.load(path, allow_pickle=False) as e:
         results = np.asarray(e["results"], dtype=float)
-    return float(results.mean(axis=1).max()) if results.size else None
+    means = results.mean(axis=1) if results.size else results
+    means = means[np.isfinite(means)]  # (a NaN would win every comparison of the ranking)
+    return float(means.max()) if means.size else None
 
 
 def _as_trained(training: dict[str, Any]) -> dict[str, Any]:
@@ -491,7 +493,7 @@ def run_sweep(sweep: Sweep, out: str | Path, executor=None, threads: int | None 
 
     out = Path(out)
     check_folders(sweep, out)
-    executor = executor or LocalExecutor(min(os.cpu_count() or 1, len(sweep.rows) * len(sweep.seeds)))
+    executor = executor or LocalExecutor(min(os.cpu_count() or 1, len(sweep.jobs(out))))
     processes = getattr(executor, "processes", None)  # (a Ray task gets one CPU)
     threads = threads or (max(1, cpu_threads() // processes) if processes else 1)
     out.mkdir(parents=True, exist_ok=True)
@@ -506,18 +508,13 @@ def kept_runs(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     best (the lowest restart of a tie, or where none evaluated), in the seeds' order."""
     by_seed: dict[int, list[dict[str, Any]]] = {}
     for r in runs:
-        by_seed.setdefault(_seed_of(r), []).append(r)
+        by_seed.setdefault(r["seed"], []).append(r)
 
     def rank(r: dict[str, Any]) -> tuple[float, int]:
         best = r.get("eval_best")
-        return (-math.inf if best is None else best, -r.get("restart", 0))
+        return (-math.inf if best is None else best, -r["restart"])
 
     return [max(seed_runs, key=rank) for seed_runs in by_seed.values()]
-
-
-def _seed_of(record: dict[str, Any]) -> int:
-    """The row seed of a run's record (its training seed in a record of before restarts)."""
-    return record.get("seed", record["training"]["seed"])
 
 
 def summarise(sweep: Sweep, records: list[dict[str, Any]]) -> dict[str, Any]:
@@ -527,12 +524,12 @@ def summarise(sweep: Sweep, records: list[dict[str, Any]]) -> dict[str, Any]:
     seed's: the sum of its restarts')."""
     from baselines.stats import summary
 
-    rows, kept = [], set()
+    rows, kept = [], set()  # (row, seed, restart) of each seed's kept run
     for row in sweep.rows:
         mine = [r for r in records if r["row"] == row.name]
         done = [r for r in mine if "error" not in r]
         ok = kept_runs(done)
-        kept |= {id(r) for r in ok}
+        kept |= {(r["row"], r["seed"], r["restart"]) for r in ok}
         entry: dict[str, Any] = {"row": row.name, "algo": row.algo, "road": row.road,
                                  "timesteps": row.timesteps, "restarts": row.restarts, "seeds": len(ok),
                                  "failed": sum("error" in r for r in mine)}  # fmt: skip
@@ -541,7 +538,7 @@ def summarise(sweep: Sweep, records: list[dict[str, Any]]) -> dict[str, Any]:
             wall_by_seed: dict[int, float] = {}
             for r in done:
                 if r.get("train_wall_s") is not None:
-                    wall_by_seed[_seed_of(r)] = wall_by_seed.get(_seed_of(r), 0.0) + r["train_wall_s"]
+                    wall_by_seed[r["seed"]] = wall_by_seed.get(r["seed"], 0.0) + r["train_wall_s"]
             walls = list(wall_by_seed.values())
             per_task = {}
             for k, name in enumerate(sweep.tasks):
@@ -556,7 +553,7 @@ def summarise(sweep: Sweep, records: list[dict[str, Any]]) -> dict[str, Any]:
                 "per_task": per_task,
             }
         rows.append(entry)
-    runs = [r | {"kept": id(r) in kept} for r in records]
+    runs = [r | {"kept": (r["row"], r["seed"], r["restart"]) in kept} for r in records]
     return {"sweep": sweep.source, "suite": sweep.suite, "split": sweep.split, "tasks": list(sweep.tasks),
             "episodes": sweep.episodes, "rows": rows, "runs": runs}  # fmt: skip
 
@@ -568,12 +565,12 @@ def markdown(result: dict[str, Any]) -> str:
     for r in result["rows"]:
         if not r["seeds"]:
             lines.append(f"| {r['row']} | {r['algo']} | {r['road']} | {r['timesteps']:,} "
-                         f"| 0 ({r['failed']} failed) | — | — | — | — |\n")  # fmt: skip
+                         f"| 0 ({r['failed']} failed runs) | — | — | — | — |\n")  # fmt: skip
             continue
-        restarts = r.get("restarts", 1)
+        restarts = r["restarts"]
         wall = "—" if r["train_wall_s_median"] is None else f"{r['train_wall_s_median'] / 60:.1f} min"
         wall += f" ({restarts} runs)" if restarts > 1 and r["train_wall_s_median"] is not None else ""
-        failed = f" ({r['failed']} failed)" if r["failed"] else ""
+        failed = f" ({r['failed']} failed run{'s' * (r['failed'] != 1)})" if r["failed"] else ""
         best_of = f", each the best of {restarts} runs" if restarts > 1 else ""
         lines.append(
             f"| {r['row']} | {r['algo']} | {r['road']} | {r['timesteps']:,} | {r['seeds']}{best_of}{failed} "
@@ -607,8 +604,8 @@ def runs_csv(result: dict[str, Any]) -> str:
     rows = []
     for r in result["runs"]:
         by = {t["task"]: t["score"] for t in r.get("tasks", [])}
-        rows.append([r["row"], _seed_of(r), r.get("restart", 0), r["training"]["seed"],
-                     int(r.get("kept", True)), r["folder"], r.get("steps"), r.get("train_wall_s"),
+        rows.append([r["row"], r["seed"], r["restart"], r["training"]["seed"],
+                     int(r["kept"]), r["folder"], r.get("steps"), r.get("train_wall_s"),
                      r.get("eval_best"), r.get("mean_score"), r.get("finish_rate"), r.get("error", ""),
                      *(by.get(n) for n in result["tasks"])])  # fmt: skip
     return csv_text(["row", "seed", "restart", "run_seed", "kept", "folder", "steps", "train_wall_s",
@@ -632,7 +629,7 @@ def plot_curves(result: dict[str, Any], path: Path) -> Path | None:
     curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     for r in result["runs"]:
         evals = Path(r["folder"]) / "eval" / "evaluations.npz"
-        if "error" in r or not r.get("kept", True) or not evals.is_file():
+        if "error" in r or not r["kept"] or not evals.is_file():
             continue
         with np.load(evals, allow_pickle=False) as e:
             curves.setdefault(r["row"], []).append((e["timesteps"], -e["results"].mean(axis=1)))

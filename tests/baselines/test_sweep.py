@@ -95,6 +95,7 @@ def _file(tmp_path: Path, text: str) -> Path:
         ("[rows.ppo]\nrestarts = 2.5", "rows.ppo.restarts: must be an integer, got 2.5"),
         ("[rows.ppo]\nrestarts = 100", "rows.ppo.restarts: must lie in [1, 64], got 100"),
         ("[rows.ppo]\nrestarts = nan", "rows.ppo.restarts: must be an integer, got nan"),
+        ("[rows.ppo]\nrestarts = true", "rows.ppo.restarts: must be an integer, got True"),
         ('model = "final"\n[rows.ppo]\nrestarts = 2', "rows.ppo.restarts: a seed's restarts are chosen on"),
         ("eval_steps = 1024\n[rows.ppo]\nrestarts = 2", "eval_steps 1024 > timesteps 512 evaluates none"),
     ],
@@ -184,7 +185,8 @@ def test_the_summary_gives_each_tasks_median_gap_and_the_fastest_and_slowest_see
                     "gap_pct": gap, "finish_rate": float(gap is not None)}  # fmt: skip
 
         cells = [cell("redebus", redebus_gap), cell("redebus-mu80", mu80_gap)]
-        return {"row": "ppo", "training": {"seed": seed}, "tasks": cells, "train_wall_s": 60.0,
+        return {"row": "ppo", "seed": seed, "restart": 0, "training": {"seed": seed}, "tasks": cells,
+                "train_wall_s": 60.0,
                 "finish_rate": float(np.mean([c["finish_rate"] for c in cells]))}  # fmt: skip
 
     result = summarise(sweep, [run(0, 2.0, None), run(1, 6.5, -0.5), run(2, 4.25, None)])
@@ -727,6 +729,8 @@ def test_a_row_of_restarts_trains_each_seeds_own_run_and_another_and_keeps_the_b
     assert "2 runs, scored on 2 test tasks" in listed
     result = run_sweep(load_sweep(path), tmp_path / "out", LocalExecutor(1))
     own, again = result["runs"]
+    assert Path(own["folder"]) == tmp_path / "out" / "ppo" / "s0"
+    assert Path(again["folder"]) == tmp_path / "out" / "ppo" / "s0-r1"
     assert (own["seed"], own["restart"], own["training"]["seed"]) == (0, 0, 0)
     assert (again["seed"], again["restart"], again["training"]["seed"]) == (0, 1, other)
     assert own["tasks"] == plain["runs"][0]["tasks"]  # the seed's own run, trained alike
@@ -748,6 +752,27 @@ def test_a_row_of_restarts_trains_each_seeds_own_run_and_another_and_keeps_the_b
         ("0", "0", str(int(kept is own))),
         ("1", str(other), str(int(kept is again))),
     ]
+    # the seed's own run recorded before restarts (no seed, restart, eval_best): reused, and ranked
+    # on its evaluations as a new record is
+    record = Path(own["folder"]) / "sweep_run.json"
+    old = json.loads(record.read_text())
+    record.write_text(json.dumps({k: v for k, v in old.items() if k not in ("seed", "restart", "eval_best")}))
+    stamp = (Path(own["folder"]) / "model.zip").stat().st_mtime_ns
+    again_result = run_sweep(load_sweep(path), tmp_path / "out", LocalExecutor(1))
+    assert [r["kept"] for r in again_result["runs"]] == [r["kept"] for r in result["runs"]]
+    assert again_result["runs"][0]["eval_best"] == pytest.approx(best(own))
+    assert (Path(own["folder"]) / "model.zip").stat().st_mtime_ns == stamp  # not trained again
+
+
+def test_a_runs_best_evaluation_leaves_out_a_nan_and_is_none_without_one(tmp_path) -> None:
+    from baselines.sweep import eval_best
+
+    (tmp_path / "eval").mkdir()
+    assert eval_best(tmp_path) is None
+    np.savez(tmp_path / "eval" / "evaluations.npz", results=np.array([[-120.0, -118.0], [np.nan, -90.0]]))
+    assert eval_best(tmp_path) == -119.0
+    np.savez(tmp_path / "eval" / "evaluations.npz", results=np.zeros((0, 1)))
+    assert eval_best(tmp_path) is None
 
 
 def test_each_seed_keeps_its_best_evaluated_restart_the_first_of_a_tie_and_none_that_failed(tmp_path):
