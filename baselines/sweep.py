@@ -127,8 +127,9 @@ class Sweep:
                 raise ValueError(f"{self.source}: rows: no row {name!r} (the rows are {', '.join(known)})")
         return dataclasses.replace(self, rows=tuple(r for r in self.rows if r.name in names))
 
-    def jobs(self, out: Path, threads: int = 1) -> list[dict[str, Any]]:
-        """One task for the executor per row × seed × restart (plain values)."""
+    def jobs(self, out: Path) -> list[dict[str, Any]]:
+        """One task for the executor per row × seed × restart (plain values; the sweep adds
+        each run's torch ``threads``)."""
         release = package_version()
         return [
             {
@@ -146,7 +147,6 @@ class Sweep:
                     # the evaluation itself may have been mended since)
                     "descent": release,
                 },
-                "threads": threads,
             }  # fmt: skip
             for r in self.rows
             for s in self.seeds
@@ -352,7 +352,7 @@ def eval_best(folder: Path) -> float | None:
         return None
     with np.load(path, allow_pickle=False) as e:
         results = np.asarray(e["results"], dtype=float)
-    means = results.mean(axis=1) if results.size else results
+    means = results.mean(axis=1)
     means = means[np.isfinite(means)]  # (a NaN would win every comparison of the ranking)
     return float(means.max()) if means.size else None
 
@@ -493,11 +493,12 @@ def run_sweep(sweep: Sweep, out: str | Path, executor=None, threads: int | None 
 
     out = Path(out)
     check_folders(sweep, out)
-    executor = executor or LocalExecutor(min(os.cpu_count() or 1, len(sweep.jobs(out))))
+    jobs = sweep.jobs(out)
+    executor = executor or LocalExecutor(min(os.cpu_count() or 1, len(jobs)))
     processes = getattr(executor, "processes", None)  # (a Ray task gets one CPU)
     threads = threads or (max(1, cpu_threads() // processes) if processes else 1)
     out.mkdir(parents=True, exist_ok=True)
-    records = executor.map(sweep_job, sweep.jobs(out, threads))
+    records = executor.map(sweep_job, [job | {"threads": threads} for job in jobs])
     result = summarise(sweep, records)
     write_tables(result, out)
     return result
